@@ -1,0 +1,20 @@
+"""hemilux solver: illuminance from self-shadowing mesh emitters by form factors.
+
+numpy only, no bpy, relative imports only. Public API:
+
+    compute_irradiance(emitter, points, normals, flux_lm=... | flux_w=... | exitance_w_m2=...,
+                       method="auto", resolution=None, occluders=(), progress=None) -> IrradianceResult
+    compute_escape(emitter, method="hemicube", resolution=None, progress=None) -> EscapeResult
+    mesh_from_arrays(vertices, triangles, uv=None, name=...) -> (Mesh, CleanReport)
+    make_patches(mesh, max_edge_m) -> Patches
+"""
+from .errors import Cancelled, SolverError
+from .mesh import CleanReport, Mesh, Patches, is_closed, make_patches, mesh_from_arrays, orientation
+from .irradiance import METHODS, IrradianceResult, compute_irradiance, irradiance_steps
+from .escape import EscapeResult, compute_escape
+
+__all__ = [
+    "Cancelled", "SolverError", "CleanReport", "Mesh", "Patches", "is_closed", "make_patches",
+    "mesh_from_arrays", "orientation", "METHODS", "IrradianceResult", "compute_irradiance",
+    "irradiance_steps", "EscapeResult", "compute_escape",
+]

@@ -1,0 +1,265 @@
+"""Irradiance on receiver points from one emitter mesh: E_j = sum_i M_i F(j -> i).
+
+The seed paper's eq. 4 (Dashkevych & Anisimov 2013) with form factors from analytic.py (exact,
+no occlusion) or views.py (z-buffered projections that see the lamp's self-shadowing). Receivers
+are processed in chunks, so memory stays bounded, and each receiver's result does not depend on
+which other receivers share its chunk (the command line's --workers relies on that).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .analytic import point_triangle_form_factors
+from .errors import Cancelled, SolverError
+from .mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geometry
+from .views import FOCUS_MIN_DISTANCE, projected_form_factors
+
+METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
+RESOLUTION_RANGE = (8, 4096)
+DEFAULT_RESOLUTION = {"hemicube": 256, "paper": 256, "focused": 128, "hybrid": 64}
+PAIR_BUDGET = 200_000  # receiver x triangle pairs per chunk (each costs about 1 kB of temporaries)
+
+
+@dataclass
+class IrradianceResult:
+    irradiance: np.ndarray          # (R,) lux when flux_lm was given, else W/m2
+    unit: str                       # "lux" or "W/m2"
+    form_factor: np.ndarray         # (R,) sum over emitter patches of F(receiver -> patch)
+    patch_irradiance_sum: np.ndarray  # (P,) paper's eq. 4 per emitter patch: sum_j M_i F(j -> i)
+    exitance: np.ndarray            # (P,) emitter patch exitance (lm/m2 or W/m2)
+    emitter_area_m2: float
+    emitter_triangles: int
+    method: str                     # the method actually used ("auto" resolved)
+    resolution: int | None
+    decisions: dict = field(default_factory=dict)   # what auto chose and why, culling counts
+    seconds: float = 0.0
+    matrix: np.ndarray | None = None  # (R, P) form factors, only with keep_matrix=True
+
+
+@dataclass
+class SceneContext:
+    """Emitter patches and occluders, recentred on the emitter's bounding sphere (whose centre is
+    then the origin) so that a scene far from the world origin keeps its precision."""
+
+    offset: np.ndarray  # world position of the local origin
+    emit_corners: np.ndarray
+    emit_normals: np.ndarray
+    emit_areas: np.ndarray
+    emit_offset: np.ndarray  # n . corner0 per emitter triangle (its plane)
+    all_vertices: np.ndarray  # (V, 3) emitter vertices first, then occluder vertices
+    all_tri_idx: np.ndarray  # (T_all, 3) emitter triangles first, then occluder triangles
+    n_emit_vertices: int
+    n_emit: int
+    closed: bool
+    convex: bool  # flat, or closed and convex: it cannot shadow itself
+    centre: np.ndarray
+    radius: float
+    near: float
+
+
+def _is_convex(corners: np.ndarray, normals: np.ndarray, vertices: np.ndarray, tol: float) -> bool:
+    """True when every vertex lies on or behind every triangle's plane (a closed convex surface
+    cannot hide any part of itself from an outside point)."""
+    off = np.einsum("ti,ti->t", normals, corners[:, 0])
+    step = max(1, 2_000_000 // max(len(vertices), 1))
+    for s in range(0, len(normals), step):
+        if (vertices @ normals[s:s + step].T - off[s:s + step] > tol).any():
+            return False
+    return True
+
+
+def _welded(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and (T, 3) indices of triangles given by their corners (identical corners shared)."""
+    verts, inv = np.unique(corners.reshape(-1, 3), axis=0, return_inverse=True)
+    return verts, inv.reshape(-1, 3)
+
+
+def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> SceneContext:
+    centre_w, radius = bounding_sphere(emitter.vertices)
+    if emitter_patch_size_m is None:
+        verts, tri = emitter.vertices - centre_w, emitter.triangles
+    else:
+        verts, tri = _welded(make_patches(emitter, emitter_patch_size_m).corners - centre_w)
+    corners = verts[tri]
+    _, normals, areas = triangle_geometry(corners)
+    all_v, all_t = [verts], [tri]
+    nv = len(verts)
+    for o in occluders:
+        all_v.append(o.vertices - centre_w)
+        all_t.append(o.triangles + nv)
+        nv += len(o.vertices)
+    closed = is_closed(emitter)
+    # no part can hide another from any outside point: a closed convex surface, or a flat one
+    flat = bool((normals @ normals[0] > 1 - 1e-12).all()) and bool(
+        (np.abs((verts - corners[0, 0]) @ normals[0]) <= 1e-9 * radius).all())
+    convex = flat or (closed and _is_convex(corners, normals, verts, 1e-9 * radius))
+    return SceneContext(
+        offset=centre_w, emit_corners=corners, emit_normals=normals, emit_areas=areas,
+        emit_offset=np.einsum("ti,ti->t", normals, corners[:, 0]),
+        all_vertices=np.concatenate(all_v), all_tri_idx=np.concatenate(all_t), n_emit_vertices=len(verts),
+        n_emit=len(corners), closed=closed, convex=convex, centre=np.zeros(3), radius=radius,
+        near=1e-6 * radius)
+
+
+def _check_receivers(points, normals):
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
+        raise SolverError(f"receivers: points and normals must both have shape (R, 3), got {p.shape} and {n.shape}")
+    if len(p) == 0:
+        raise SolverError("receivers: no receiver points")
+    bad = ~np.isfinite(p).all(1) | ~np.isfinite(n).all(1)
+    if bad.any():
+        raise SolverError(f"receivers: non-finite coordinates or normal at receiver {int(np.argmax(bad))}")
+    ln = np.linalg.norm(n, axis=1)
+    if (ln <= 1e-12).any():
+        raise SolverError(f"receivers: zero-length normal at receiver {int(np.argmax(ln <= 1e-12))}")
+    return p, n / ln[:, None]
+
+
+def _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance):
+    given = [x is not None for x in (flux_lm, flux_w, exitance_w_m2, patch_exitance)]
+    if sum(given) != 1:
+        raise SolverError("give exactly one of flux_lm, flux_w, exitance_w_m2, patch_exitance")
+    area = float(ctx.emit_areas.sum())
+    if patch_exitance is not None:
+        m = np.asarray(patch_exitance, dtype=np.float64)
+        if m.shape != (ctx.n_emit,):
+            raise SolverError(f"patch_exitance must have one value per emitter patch ({ctx.n_emit}), got {m.shape}")
+        if not np.isfinite(m).all() or (m < 0).any():
+            raise SolverError("patch_exitance must be finite and >= 0")
+        return m, "W/m2"
+    value = next(x for x in (flux_lm, flux_w, exitance_w_m2) if x is not None)
+    name = ("flux_lm", "flux_w", "exitance_w_m2")[given.index(True)]
+    if not np.isfinite(value) or value <= 0:
+        raise SolverError(f"{name} must be a positive finite number, got {value}")
+    m = float(value) if exitance_w_m2 is not None else float(value) / area
+    return np.full(ctx.n_emit, m), ("lux" if flux_lm is not None else "W/m2")
+
+
+def _check_method(method, resolution):
+    if method not in METHODS:
+        raise SolverError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if resolution is None:
+        return None
+    if isinstance(resolution, (bool, np.bool_)) or not float(resolution).is_integer():
+        raise SolverError(f"resolution must be an integer, got {resolution!r}")
+    r = int(resolution)
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= r <= hi:
+        raise SolverError(f"resolution {r} outside the supported range {lo}..{hi}")
+    return r
+
+
+def plan(ctx: SceneContext, n_occluders: int, method: str, resolution):
+    """Resolve 'auto' and the resolution. Returns (method, resolution, decisions)."""
+    decisions = {}
+    if method == "auto":
+        if ctx.convex and n_occluders == 0:
+            decisions["visibility"] = "skipped: the emitter is flat or closed and convex, analytic is exact"
+            method = "analytic"
+        else:
+            why = "the emitter can shadow itself" if not ctx.convex else "occluders are present"
+            decisions["visibility"] = f"z-buffer: {why}"
+            method = "hybrid"
+    if method == "analytic":
+        return method, None, decisions
+    n = resolution or DEFAULT_RESOLUTION[method]
+    if method in ("hemicube", "paper") and n % 2:
+        n += 1  # side faces have n/2 rows
+    return method, n, decisions
+
+
+def form_factor_chunk(ctx, p, n, method, res, counts):
+    """(Rc, P) form factors for one chunk of receivers (local coordinates)."""
+    if method == "analytic":
+        return point_triangle_form_factors(p, n, ctx.emit_corners, ctx.emit_normals)
+    if method in ("hemicube", "paper"):
+        counts["hemicube"] += len(p)
+        return projected_form_factors(p, n, ctx, method, res, "hemicube")
+    far = np.linalg.norm(p - ctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * ctx.radius
+    out = np.zeros((len(p), ctx.n_emit))
+    hres = res if res % 2 == 0 else res + 1
+    if far.any():
+        out[far] = projected_form_factors(p[far], n[far], ctx, method, res, "focused")
+    if (~far).any():
+        out[~far] = projected_form_factors(p[~far], n[~far], ctx, method, hres, "hemicube")
+    counts["focused"] += int(far.sum())
+    counts["hemicube"] += int((~far).sum())
+    return out
+
+
+def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
+                     patch_exitance=None, occluders=(), method="auto", resolution=None,
+                     emitter_patch_size_m=None, keep_matrix=False, chunk=None):
+    """Generator form of compute_irradiance: yields (done, total) after each chunk of receivers and
+    returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it)."""
+    t0 = time.perf_counter()
+    if not isinstance(emitter, Mesh):
+        raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
+    res = _check_method(method, resolution)
+    p, n = _check_receivers(points, normals)
+    ctx = build_context(emitter, occluders, emitter_patch_size_m)
+    m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
+    method_used, res, decisions = plan(ctx, len(occluders), method, res)
+    p = p - ctx.offset
+    total = len(p)
+    views_per = 1 if method_used == "analytic" else 5
+    size = chunk or max(1, min(256, PAIR_BUDGET // (views_per * len(ctx.all_tri_idx))))
+    e = np.empty(total)
+    ffsum = np.empty(total)
+    patch_sum = np.zeros(ctx.n_emit)
+    matrix = np.empty((total, ctx.n_emit)) if keep_matrix else None
+    counts = {"focused": 0, "hemicube": 0}
+    for s in range(0, total, size):
+        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts)
+        contrib = ff * m[None, :]
+        e[s:s + size] = contrib.sum(1)
+        ffsum[s:s + size] = ff.sum(1)
+        patch_sum += contrib.sum(0)
+        if keep_matrix:
+            matrix[s:s + size] = ff
+        yield min(s + size, total), total
+    if method_used in ("focused", "hybrid"):
+        decisions["focused_receivers"] = counts["focused"]
+        decisions["hemicube_receivers"] = counts["hemicube"]
+    decisions["emitter_closed"] = ctx.closed
+    decisions["emitter_convex"] = ctx.convex
+    return IrradianceResult(
+        irradiance=e, unit=unit, form_factor=ffsum, patch_irradiance_sum=patch_sum, exitance=m,
+        emitter_area_m2=float(ctx.emit_areas.sum()), emitter_triangles=len(emitter.triangles),
+        method=method_used, resolution=res, decisions=decisions,
+        seconds=time.perf_counter() - t0, matrix=matrix)
+
+
+def run_steps(gen, progress=None):
+    """Drive a steps generator; progress(done, total) returning False cancels (raises Cancelled)."""
+    try:
+        while True:
+            done, total = next(gen)
+            if progress is not None and progress(done, total) is False:
+                gen.close()
+                raise Cancelled(f"cancelled after {done} of {total}")
+    except StopIteration as stop:
+        return stop.value
+
+
+def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
+                       patch_exitance=None, occluders=(), method="auto", resolution=None,
+                       emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None):
+    """Irradiance E_j = sum_i M_i F(j -> i) at receiver points (R, 3) with unit normals (R, 3).
+
+    Exactly one of: flux_lm (results in lux), flux_w (W/m2), exitance_w_m2 (uniform exitance,
+    W/m2; with 1 the result is the form factor), patch_exitance (per emitter patch, W/m2). Flux is
+    spread uniformly over the emitter's area. Methods: see METHODS and views.py. Raises SolverError
+    for bad input and Cancelled when progress(done, total) returns False.
+    """
+    gen = irradiance_steps(emitter, points, normals, flux_lm=flux_lm, flux_w=flux_w,
+                           exitance_w_m2=exitance_w_m2, patch_exitance=patch_exitance,
+                           occluders=occluders, method=method, resolution=resolution,
+                           emitter_patch_size_m=emitter_patch_size_m, keep_matrix=keep_matrix,
+                           chunk=chunk)
+    return run_steps(gen, progress)

@@ -1,0 +1,266 @@
+"""Z-buffer rasterisation of triangles into many small pinhole views at once.
+
+A view is a pinhole camera at a receiver: origin o, orthonormal rows (u, v, w) and an image window
+on the plane w = 1, x in [x0, x0 + nx dx], y in [y0, y0 + ny dy], pixel centres at half-integers.
+A hemicube is five views (Cohen & Greenberg 1985), the focused view is one (Sillion & Puech 1989
+single plane, aimed at the lamp). Every (view, triangle) pair that can show up is rasterised in one
+vectorised pass: candidate pixels are the pair's bounding box, an inside test on barycentric
+coordinates, and 1/w interpolated linearly in screen space (exact for planar triangles) is the
+depth; the nearest candidate per pixel wins (the z-buffer). Nothing loops over triangles or pixels.
+
+Returned per pair: the summed pixel weight of the pixels it wins (its delta form factor sum),
+and, for the analytic-weighted hybrid, the summed weight of the pixels it covers before the depth
+test, the count of those pixels, and whether its centroid is visible (for triangles too small to
+cover a pixel centre).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CANDIDATE_BUDGET = 2_000_000  # candidate pixels expanded at once (about 150 MB of temporaries)
+
+
+@dataclass
+class Views:
+    origin: np.ndarray  # (B, 3)
+    basis: np.ndarray  # (B, 3, 3) rows u, v, w
+    x0: np.ndarray  # (B,)
+    y0: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    nx: np.ndarray  # (B,) int64
+    ny: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.x0)
+
+
+@dataclass
+class PairStats:
+    win_weight: np.ndarray  # (P,) summed weight of won pixels
+    in_weight: np.ndarray  # (P,) summed weight of covered pixels before the depth test
+    in_count: np.ndarray  # (P,) number of covered pixels before the depth test
+    win_count: np.ndarray  # (P,) number of won pixels
+    centroid_visible: np.ndarray  # (P,) int8: 1 visible, 0 hidden, -1 centroid not in this view
+
+
+def clip_near(q: np.ndarray, eps) -> tuple[np.ndarray, np.ndarray]:
+    """Clip triangles given in view coordinates (P, 3, 3) to w >= eps (scalar or (P,) array)
+    (Sutherland & Hodgman 1974).
+
+    Returns the clipped triangles (P', 3, 3) and the index of the source triangle of each. A
+    triangle with one corner inside becomes one triangle, with two corners inside two; the winding
+    is kept.
+    """
+    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (len(q),))
+    inside = q[..., 2] >= eps[:, None]
+    k = inside.sum(1)
+    out, src = [q[k == 3]], [np.nonzero(k == 3)[0]]
+    for kind in (1, 2):
+        sel = np.nonzero(k == kind)[0]
+        if len(sel) == 0:
+            continue
+        ins = inside[sel]
+        # roll corners so that the odd one out (the lone inside corner, or the lone outside one) is first
+        first = np.argmax(ins if kind == 1 else ~ins, axis=1)
+        idx = (first[:, None] + np.arange(3)[None, :]) % 3
+        t = np.take_along_axis(q[sel], idx[:, :, None], axis=1)
+        a, b, c = t[:, 0], t[:, 1], t[:, 2]
+        e = eps[sel]
+
+        def cut(p0, p1):
+            s = (e - p0[:, 2]) / (p1[:, 2] - p0[:, 2])
+            r = p0 + s[:, None] * (p1 - p0)
+            r[:, 2] = e
+            return r
+
+        if kind == 1:  # a inside: triangle (a, a-b cut, c-a cut)
+            out.append(np.stack([a, cut(a, b), cut(c, a)], 1))
+            src.append(sel)
+        else:  # a outside, b and c inside: quad (b, c, c-a cut, a-b cut)
+            ab, ca = cut(a, b), cut(c, a)
+            out.append(np.stack([b, c, ca], 1))
+            out.append(np.stack([b, ca, ab], 1))
+            src.extend([sel, sel])
+    return np.concatenate(out), np.concatenate(src)
+
+
+def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.ndarray,
+              pair_tri: np.ndarray, weight_fn, near, hybrid: bool = False) -> PairStats:
+    """Rasterise the pairs (view pair_view[i], triangle pair_tri[i]) with one z-buffer per view.
+    pair_view must be sorted (np.nonzero of a (views, triangles) mask gives that).
+
+    qv: (B, V, 3) every vertex in the coordinates (u, v, w) of every view; tri_idx: (T, 3) vertex
+    indices. weight_fn(view_index, ix, iy) gives each candidate pixel's weight (its delta form
+    factor). near: scalar or (B,) near-plane distance. With hybrid, pairs that cover no pixel
+    centre get a centroid visibility test against the z-buffer.
+    """
+    npairs = len(pair_view)
+    win_w = np.zeros(npairs)
+    in_w = np.zeros(npairs)
+    in_n = np.zeros(npairs, dtype=np.int64)
+    win_n = np.zeros(npairs, dtype=np.int64)
+    cen_vis = np.full(npairs, -1, dtype=np.int8)
+    if npairs == 0:
+        return PairStats(win_w, in_w, in_n, win_n, cen_vis)
+
+    near_v = np.broadcast_to(np.asarray(near, dtype=np.float64), (len(views),))
+    nv = qv.shape[1]
+    vid = pair_view[:, None] * nv + tri_idx[pair_tri]  # (P, 3) flat vertex ids
+    near_p = near_v[pair_view]
+    w3 = qv[..., 2].ravel()[vid]
+    front = w3.min(1) >= near_p
+    # pairs wholly beyond the near plane: project each vertex once per view, then gather
+    full = np.nonzero(front)[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iwv = 1.0 / qv[..., 2]
+        pxv = ((qv[..., 0] * iwv - views.x0[:, None]) * (1.0 / views.dx)[:, None]).ravel()
+        pyv = ((qv[..., 1] * iwv - views.y0[:, None]) * (1.0 / views.dy)[:, None]).ravel()
+    vf = vid[full]
+    px, py, iw, src = pxv[vf], pyv[vf], iwv.ravel()[vf], full
+    if len(full) < npairs:  # pairs crossing the near plane: clip in 3-D first (hemicube faces)
+        part = np.nonzero(~front & (w3.max(1) >= near_p))[0]
+        if len(part):
+            q = qv.reshape(-1, 3)[vid[part]]  # (Pp, 3, 3)
+            qc, sp = clip_near(q, near_p[part])
+            pvc = pair_view[part[sp]]
+            iwc = 1.0 / qc[..., 2]
+            pxc = (qc[..., 0] * iwc - views.x0[pvc][:, None]) * (1.0 / views.dx[pvc])[:, None]
+            pyc = (qc[..., 1] * iwc - views.y0[pvc][:, None]) * (1.0 / views.dy[pvc])[:, None]
+            px, py, iw = np.concatenate([px, pxc]), np.concatenate([py, pyc]), np.concatenate([iw, iwc])
+            src = np.concatenate([full, part[sp]])
+    pv = pair_view[src]
+    nxv, nyv = views.nx[pv], views.ny[pv]
+    with np.errstate(invalid="ignore"):
+        ix0 = np.clip(np.ceil(px.min(1) - 0.5), 0, nxv).astype(np.int64)
+        ix1 = np.clip(np.floor(px.max(1) - 0.5), -1, nxv - 1).astype(np.int64)
+        iy0 = np.clip(np.ceil(py.min(1) - 0.5), 0, nyv).astype(np.int64)
+        iy1 = np.clip(np.floor(py.max(1) - 0.5), -1, nyv - 1).astype(np.int64)
+    counts = np.maximum(ix1 - ix0 + 1, 0) * np.maximum(iy1 - iy0 + 1, 0)
+    # only triangles that cover some pixel centre's bounding box go on
+    live = np.nonzero(counts > 0)[0]
+    px, py, iw, src, pv = px[live], py[live], iw[live], src[live], pv[live]
+    ix0, iy0, counts = ix0[live], iy0[live], counts[live]
+    bw = ix1[live] - ix0 + 1
+    # barycentric coordinates as affine functions of the pixel position: b_k = al*x + be*y + ga
+    x0_, y0_ = px[:, 0], py[:, 0]
+    ex1, ey1 = px[:, 1] - x0_, py[:, 1] - y0_
+    ex2, ey2 = px[:, 2] - x0_, py[:, 2] - y0_
+    area2 = ex1 * ey2 - ex2 * ey1
+    ok = (np.abs(area2) > 1e-12 * (np.abs(ex1 * ey2) + np.abs(ex2 * ey1)) + 1e-300) & np.isfinite(area2)
+    counts = np.where(ok, counts, 0)
+    inv = np.where(ok, 1.0 / np.where(ok, area2, 1.0), 0.0)
+    # b1 = ((x - x0) ey2 - (y - y0) ex2) / area2 ; b2 = ((y - y0) ex1 - (x - x0) ey1) / area2
+    al1, be1 = ey2 * inv, -ex2 * inv
+    al2, be2 = -ey1 * inv, ex1 * inv
+    # top-left fill rule: a pixel centre exactly on an edge belongs to the triangle for which that
+    # edge, run counter-clockwise, points up (or left when horizontal); two triangles sharing the
+    # edge run it in opposite directions, so exactly one of them owns such a pixel. Written as a
+    # threshold: b >= 0 on an owned edge, b >= the smallest positive double (b > 0) on the others.
+    sgn = np.sign(area2)
+    thr = []
+    for k in range(3):
+        ddx = sgn * (px[:, (k + 2) % 3] - px[:, (k + 1) % 3])
+        ddy = sgn * (py[:, (k + 2) % 3] - py[:, (k + 1) % 3])
+        thr.append(np.where((ddy > 0) | ((ddy == 0) & (ddx < 0)), 0.0, 5e-324))
+    # per-pair table, gathered once per candidate pixel; depth 1/w = c0 + c1 b1 + c2 b2
+    tab = np.stack([al1, be1, -(al1 * x0_ + be1 * y0_), al2, be2, -(al2 * x0_ + be2 * y0_),
+                    iw[:, 0], iw[:, 1] - iw[:, 0], iw[:, 2] - iw[:, 0], thr[0], thr[1], thr[2]], axis=1)
+
+    pix_per_view = views.nx * views.ny
+    view_off = np.concatenate([[0], np.cumsum(pix_per_view)])
+    # group by view so that each group's candidates fit the budget; a view is never split across
+    # groups, so every z-buffer sees all of its view's triangles
+    order = np.argsort(pv, kind="stable")
+    view_cum = np.cumsum(np.bincount(pv, weights=counts, minlength=len(views)))
+    group_of_view = (np.concatenate([[0], view_cum[:-1]]) // CANDIDATE_BUDGET).astype(np.int64)
+    tri_group = group_of_view[pv[order]]
+    bounds = np.concatenate([[0], np.nonzero(np.diff(tri_group))[0] + 1, [len(order)]])
+    for g0, g1 in zip(bounds[:-1], bounds[1:]):
+        gsel = order[g0:g1]
+        sel = gsel[counts[gsel] > 0]
+        if len(sel) == 0:
+            continue
+        c = counts[sel]
+        tot = int(c.sum())
+        ti = np.repeat(np.arange(len(sel)), c)
+        local = np.arange(tot) - np.repeat(np.cumsum(c) - c, c)
+        s = sel[ti]
+        iy_l, ix_l = np.divmod(local, bw[s])
+        ix = ix0[s] + ix_l
+        iy = iy0[s] + iy_l
+        xc, yc = ix + 0.5, iy + 0.5
+        g = tab[s]
+        b1 = g[:, 0] * xc + g[:, 1] * yc + g[:, 2]
+        b2 = g[:, 3] * xc + g[:, 4] * yc + g[:, 5]
+        depth = g[:, 6] + b1 * g[:, 7] + b2 * g[:, 8]  # 1/w interpolated, larger is nearer
+        inside = (1.0 - b1 - b2 >= g[:, 9]) & (b1 >= g[:, 10]) & (b2 >= g[:, 11])
+        s, ix, iy, depth = s[inside], ix[inside], iy[inside], depth[inside]
+        v = pv[s]
+        gpix = view_off[v] + iy * views.nx[v] + ix
+        base = int(view_off[pv[sel].min()])
+        lp = gpix - base
+        zbuf = np.full(int(lp.max()) + 1 if len(lp) else 1, -np.inf)
+        np.maximum.at(zbuf, lp, depth)
+        zc = zbuf[lp]
+        win = depth >= zc
+        # exact depth ties that survive the fill rule (coincident triangles): one owner per pixel
+        cand = np.nonzero(win)[0]
+        owner = np.full(len(zbuf), -1, dtype=np.int64)
+        owner[lp[cand]] = cand
+        win[cand] = owner[lp[cand]] == cand
+        wts = weight_fn(v, ix, iy)
+        src_pair = src[s]
+        win_w += np.bincount(src_pair[win], weights=wts[win], minlength=npairs)
+        if hybrid:
+            win_n += np.bincount(src_pair[win], minlength=npairs)
+            # covered = won or clearly hidden; a candidate that lost only a depth tie (the same
+            # surface) is neither, so a wholly visible triangle counts 1
+            counted = win | (depth < zc * (1.0 - 1e-9))
+            in_w += np.bincount(src_pair[counted], weights=wts[counted], minlength=npairs)
+            in_n += np.bincount(src_pair[counted], minlength=npairs)
+            # pair_view is sorted, so the group's pairs (covering or not) are one index range
+            vlo, vhi = int(pv[gsel].min()), int(pv[gsel].max())
+            p0, p1 = np.searchsorted(pair_view, [vlo, vhi + 1])
+            _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, np.arange(p0, p1), in_n,
+                           zbuf, base, view_off, cen_vis)
+    if hybrid:
+        # pairs in views without any candidate: no z-buffer there, the centroid is visible if in view
+        _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, None, in_n, None, 0,
+                       view_off, cen_vis)
+    return PairStats(win_w, in_w, in_n, win_n, cen_vis)
+
+
+def _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near, group_pairs, in_n, zbuf, base,
+                   view_off, cen_vis):
+    """Visibility of the centroid of pairs that covered no pixel centre, against the z-buffer."""
+    if group_pairs is None:
+        cand = np.nonzero((in_n == 0) & (cen_vis < 0))[0]
+    else:
+        cand = group_pairs[in_n[group_pairs] == 0]
+    if len(cand) == 0:
+        return
+    v = pair_view[cand]
+    qk = qv[v[:, None], tri_idx[pair_tri[cand]]]  # (C, 3, 3)
+    qc = qk.mean(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (qc[:, 0] / qc[:, 2] - views.x0[v]) / views.dx[v]
+        y = (qc[:, 1] / qc[:, 2] - views.y0[v]) / views.dy[v]
+    inview = (qc[:, 2] >= near[v]) & (x >= 0) & (x < views.nx[v]) & (y >= 0) & (y < views.ny[v])
+    cand, v, x, y, qc, qk = cand[inview], v[inview], x[inview], y[inview], qc[inview], qk[inview]
+    if len(cand) == 0:
+        return
+    if zbuf is None:
+        cen_vis[cand] = 1
+        return
+    gpix = view_off[v] + np.floor(y).astype(np.int64) * views.nx[v] + np.floor(x).astype(np.int64)
+    lp = gpix - base
+    okz = (lp >= 0) & (lp < len(zbuf))
+    zb = np.where(okz, zbuf[np.clip(lp, 0, len(zbuf) - 1)], -np.inf)
+    # visible unless something covers that pixel clearly nearer: by more than the triangle's own
+    # depth range, so that a neighbour on the same smooth surface does not count as an occluder
+    iwk = 1.0 / np.maximum(qk[..., 2], near[v][:, None])
+    tol = iwk.max(1) - iwk.min(1) + 1e-9 / qc[:, 2]
+    cen_vis[cand] = (1.0 / qc[:, 2] + tol >= zb).astype(np.int8)

@@ -1,0 +1,196 @@
+"""Form factors by projection: hemicube, focused plane, the paper's pixel ratio, and the hybrid.
+
+All four rasterise the emitter (and occluders) with a z-buffer (raster.py), so the lamp's own
+triangles hide each other: that is the self-shadowing. They differ in where the pixels are and
+how a pixel is weighted:
+
+- hemicube: five faces around the receiver normal (Cohen & Greenberg 1985). Each pixel weighs its
+  exact delta form factor, the integral of cos / (pi r^2) over the pixel: on the top face a
+  difference of four corner-rectangle factors (Modest #10), on a side face a difference of four
+  perpendicular-rectangle factors (Modest #11). The faces then sum to 1 exactly, instead of the
+  midpoint rule's 1 + 0.542 / N^2 (view_factors.md section 4.1).
+- focused: one image plane perpendicular to the direction of the lamp's bounding sphere, its window
+  the bounding box of the lamp's projection, so a small far lamp fills the image. A pixel at plane
+  coordinates (x, y) subtends dA / (1 + x^2 + y^2)^(3/2) (Sillion & Puech 1989); times the cosine
+  at the receiver, (x a_u + y a_v + a_w) / sqrt(1 + x^2 + y^2) with a the receiver normal in view
+  coordinates, over pi. Receivers near or inside the bounding sphere fall back to the hemicube.
+- paper: the seed paper's literal rule, covered hemicube pixels divided by all 3 N^2 pixels.
+- hybrid: each triangle's exact analytic form factor times the fraction of its delta form factor
+  that survives the depth test (Baum, Rushmeier & Winget 1989's hybrid): exact where a triangle is
+  wholly visible or wholly hidden, pixel error only along the lamp's own shadow edges.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .analytic import point_triangle_form_factors
+from .raster import Views, rasterize
+
+FOCUS_MIN_DISTANCE = 1.5  # focused view only when the receiver is this many sphere radii away
+
+
+def _corner_ff(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Signed form factor from the origin (normal +z) to the rectangle [0,x] x [0,y] at height 1
+    (Modest #10, extended as an odd function of x and y)."""
+    a, b = np.abs(x), np.abs(y)
+    sa, sb = np.sqrt(1 + a * a), np.sqrt(1 + b * b)
+    f = (a / sa * np.arctan(b / sa) + b / sb * np.arctan(a / sb)) / (2 * np.pi)
+    return np.sign(x) * np.sign(y) * f
+
+
+def _side_ff(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Signed form factor from the origin (normal +z) to the rectangle x' in [0,x], z' in [0,z] in
+    the plane y = 1 (Modest #11 with c = 1, b = |x|, a = z; odd in x)."""
+    b = np.abs(x)
+    safe = np.where(b > 0, b, 1.0)
+    X, Y = z / safe, 1.0 / safe
+    s = np.sqrt(X * X + Y * Y)
+    f = (np.arctan(1.0 / Y) - Y / s * np.arctan(1.0 / s)) / (2 * np.pi)
+    return np.where((b > 0) & (z > 0), np.sign(x) * f, 0.0)
+
+
+_TABLES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def hemicube_tables(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact delta form factors: top face (n, n) indexed [iy, ix], one side face (n/2, n)
+    indexed [height, ix]. Their total (top + 4 sides) is 1 to rounding."""
+    if n not in _TABLES:
+        e = np.linspace(-1.0, 1.0, n + 1)
+        g = _corner_ff(e[None, :], e[:, None])
+        top = g[1:, 1:] - g[1:, :-1] - g[:-1, 1:] + g[:-1, :-1]
+        h = np.linspace(0.0, 1.0, n // 2 + 1)
+        p = _side_ff(e[None, :], h[:, None])
+        side = p[1:, 1:] - p[1:, :-1] - p[:-1, 1:] + p[:-1, :-1]
+        _TABLES[n] = (top, side)
+    return _TABLES[n]
+
+
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents t1, t2 per normal with t1 x t2 = n (Frisvad 2012's branch-free frame is
+    not needed here: pick the world axis least aligned with n)."""
+    ax = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    t1 = np.cross(normals, ax)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return t1, np.cross(normals, t1)
+
+
+def hemicube_views(points: np.ndarray, normals: np.ndarray, n: int) -> tuple[Views, np.ndarray]:
+    """Five views per receiver: top, then sides +t1, -t1, +t2, -t2. Returns views and, per view,
+    0 for a top face and 1 for a side face."""
+    r = len(points)
+    t1, t2 = tangent_frames(normals)
+    top = np.stack([t1, t2, normals], 1)
+    sides = [np.stack([t2, normals, t1], 1), np.stack([t2, normals, -t1], 1),
+             np.stack([t1, normals, t2], 1), np.stack([t1, normals, -t2], 1)]
+    basis = np.stack([top] + sides, 1).reshape(5 * r, 3, 3)  # receiver-major order
+    kind = np.tile(np.array([0, 1, 1, 1, 1]), r)
+    views = Views(origin=np.repeat(points, 5, axis=0), basis=basis,
+                  x0=np.full(5 * r, -1.0), y0=np.where(kind == 0, -1.0, 0.0),
+                  dx=np.full(5 * r, 2.0 / n), dy=np.full(5 * r, 2.0 / n),
+                  nx=np.full(5 * r, n, dtype=np.int64),
+                  ny=np.where(kind == 0, n, n // 2).astype(np.int64))
+    return views, kind
+
+
+def view_vertices(views: Views, vertices: np.ndarray) -> np.ndarray:
+    """(B, V, 3) every vertex in the (u, v, w) coordinates of every view."""
+    d = vertices[None, :, :] - views.origin[:, None, :]
+    return np.matmul(d, views.basis.transpose(0, 2, 1))
+
+
+def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
+                  vertices: np.ndarray, n_emit_vertices: int, n: int):
+    """One view per receiver aimed at the lamp, window = bounding box of the lamp's projection,
+    square pixels, n pixels along the longer side. Returns the views, every vertex in view
+    coordinates, and the receiver normals in view coordinates (for the pixel weights)."""
+    w = centre[None, :] - points
+    w /= np.linalg.norm(w, axis=1)[:, None]
+    u, v = tangent_frames(w)
+    basis = np.stack([u, v, w], 1)  # (R, 3, 3)
+    views = Views(points.copy(), basis, *np.zeros((4, len(points))),
+                  np.zeros(len(points), np.int64), np.zeros(len(points), np.int64))
+    qv = view_vertices(views, vertices)
+    qe = qv[:, :n_emit_vertices]
+    x, y = qe[..., 0] / qe[..., 2], qe[..., 1] / qe[..., 2]
+    xmin, xmax, ymin, ymax = x.min(1), x.max(1), y.min(1), y.max(1)
+    span = np.maximum(xmax - xmin, ymax - ymin)
+    pad = 1e-9 * span
+    xmin, ymin = xmin - pad, ymin - pad
+    d = (span + 2 * pad) / n
+    views.x0, views.y0, views.dx, views.dy = xmin, ymin, d, d
+    views.nx = np.maximum(1, np.ceil((xmax + pad - xmin) / d)).astype(np.int64)
+    views.ny = np.maximum(1, np.ceil((ymax + pad - ymin) / d)).astype(np.int64)
+    a = np.einsum("rij,rj->ri", basis, normals)
+    return views, qv, a
+
+
+def _active_pairs(points, normals, ctx):
+    """Per receiver, the triangles that matter: emitting triangles facing the receiver, and (for an
+    open emitter) its back-facing triangles and all occluder triangles as blockers; each only if
+    some corner is above the receiver's horizon. Returns (mask (R, T_all), front (R, T_emit))."""
+    hv = ctx.all_vertices @ normals.T - np.einsum("ri,ri->r", points, normals)[None, :]  # (V, R)
+    above = (hv[ctx.all_tri_idx] > 0).any(1).T  # (R, T_all)
+    te = ctx.n_emit
+    front = points @ ctx.emit_normals.T - ctx.emit_offset[None, :] > 0
+    mask = above
+    if ctx.closed:
+        mask[:, :te] &= front
+    return mask, front & above[:, :te]
+
+
+def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
+                           view: str) -> np.ndarray:
+    """Form factors (R, T_emit) by rasterisation; view 'hemicube' or 'focused'."""
+    r = len(points)
+    te = ctx.n_emit
+    mask, front = _active_pairs(points, normals, ctx)
+    if view == "hemicube":
+        views, kind = hemicube_views(points, normals, n)
+        qv = view_vertices(views, ctx.all_vertices)
+        per = 5
+        top, side = hemicube_tables(n)
+        flat = np.concatenate([top.ravel(), side.ravel()])
+        base = np.where(kind == 0, 0, top.size)
+
+        if method == "paper":
+            def weight_fn(v, ix, iy):
+                return np.full(len(v), 1.0 / (3.0 * n * n))
+        else:
+            def weight_fn(v, ix, iy):
+                return flat[base[v] + iy * n + ix]
+        near = ctx.near
+    else:
+        views, qv, a = focused_views(points, normals, ctx.centre, ctx.all_vertices,
+                                     ctx.n_emit_vertices, n)
+        per = 1
+
+        def weight_fn(v, ix, iy):
+            x = views.x0[v] + (ix + 0.5) * views.dx[v]
+            y = views.y0[v] + (iy + 0.5) * views.dy[v]
+            cos_num = x * a[v, 0] + y * a[v, 1] + a[v, 2]
+            return np.maximum(cos_num, 0.0) * (views.dx[v] * views.dy[v] / np.pi) / (1 + x * x + y * y) ** 2
+
+        dist = np.linalg.norm(points - ctx.centre, axis=1)
+        near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))  # per view: the lamp is all beyond it
+    vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
+    pair_view, pair_tri = np.nonzero(vmask)
+    stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
+                      hybrid=(method == "hybrid"))
+    emit = pair_tri < te
+    key = (pair_view[emit] // per) * te + pair_tri[emit]
+    win = np.bincount(key, weights=stats.win_weight[emit], minlength=r * te).reshape(r, te)
+    if method != "hybrid":
+        return np.where(front, win, 0.0)
+    inw = np.bincount(key, weights=stats.in_weight[emit], minlength=r * te).reshape(r, te)
+    inn = np.bincount(key, weights=stats.in_count[emit], minlength=r * te).reshape(r, te)
+    winn = np.bincount(key, weights=stats.win_count[emit], minlength=r * te).reshape(r, te)
+    cen = np.full(r * te, -1, dtype=np.int8)
+    np.maximum.at(cen, key, stats.centroid_visible[emit])
+    cen = cen.reshape(r, te)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vis = np.where(inw > 0, win / np.where(inw > 0, inw, 1.0),
+                       np.where(inn > 0, winn / np.where(inn > 0, inn, 1.0),
+                                np.where(cen >= 0, cen, 1).astype(np.float64)))
+    fa = point_triangle_form_factors(points, normals, ctx.emit_corners, ctx.emit_normals)
+    return np.where(front, fa * vis, 0.0)
