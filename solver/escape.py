@@ -33,6 +33,7 @@ class EscapeResult:
     resolution: int | None
     samples: int
     seconds: float
+    standard_error: float = 0.0  # of self_form_factor from sampling (0 when every patch is a receiver)
 
 
 def escape_steps(emitter: Mesh, *, method="hemicube", resolution=None, patch_size_m=None,
@@ -46,7 +47,10 @@ def escape_steps(emitter: Mesh, *, method="hemicube", resolution=None, patch_siz
     if max_samples is not None:
         if int(max_samples) < 1:
             raise SolverError(f"escape: max_samples must be >= 1, got {max_samples}")
-        idx = np.unique(np.linspace(0, n - 1, min(n, int(max_samples))).round().astype(np.int64))
+        # a fixed-seed random subset: evenly spaced indices alias with the regular index order of
+        # tube meshes (ring after ring) and pick the same side of every ring
+        k = min(n, int(max_samples))
+        idx = np.sort(np.random.default_rng(20130519).choice(n, size=k, replace=False))
     else:
         idx = np.arange(n)
     _, radius = bounding_sphere(emitter.vertices)
@@ -57,10 +61,15 @@ def escape_steps(emitter: Mesh, *, method="hemicube", resolution=None, patch_siz
     a = patches.areas[idx]
     f = res.form_factor
     f_self = float((a * f).sum() / a.sum())
+    # ratio-estimator standard error of a simple random sample, with the finite population correction
+    k = len(idx)
+    se = 0.0
+    if k < n and k > 1:
+        se = float(np.sqrt((a ** 2 * (f - f_self) ** 2).sum() * k / (k - 1) * (1 - k / n)) / a.sum())
     return EscapeResult(escape_fraction=1.0 - f_self, self_form_factor=f_self, per_patch_self_ff=f,
                         sample_indices=idx, emitter_area_m2=float(patches.areas.sum()),
                         method=res.method, resolution=res.resolution, samples=len(idx),
-                        seconds=time.perf_counter() - t0)
+                        seconds=time.perf_counter() - t0, standard_error=se)
 
 
 def compute_escape(emitter: Mesh, *, method="hemicube", resolution=None, patch_size_m=None,
@@ -69,8 +78,9 @@ def compute_escape(emitter: Mesh, *, method="hemicube", resolution=None, patch_s
 
     method: hemicube (default; delta form factors), hybrid (analytic form factors times z-buffer
     visibility), analytic (no occlusion: exact only when no part of the lamp can hide another from
-    any of its own patches, e.g. two convex tubes), paper. max_samples spreads that many receivers
-    evenly over the patches instead of one per patch.
+    any of its own patches, e.g. two convex tubes), paper. max_samples picks that many patches at random
+    (a fixed seed, so runs repeat) instead of one receiver per patch; standard_error then
+    says how far the estimate may be from the all-patch value.
     """
     return run_steps(escape_steps(emitter, method=method, resolution=resolution,
                                   patch_size_m=patch_size_m, max_samples=max_samples, chunk=chunk),
