@@ -20,7 +20,7 @@ from .views import FOCUS_MIN_DISTANCE, projected_form_factors
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
 RESOLUTION_RANGE = (8, 4096)
 DEFAULT_RESOLUTION = {"hemicube": 256, "paper": 256, "focused": 128, "hybrid": 64}
-PAIR_BUDGET = 200_000  # receiver x triangle pairs per chunk (each costs about 1 kB of temporaries)
+PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall out of the CPU caches (measured: 2.2 ms per receiver at 4-8 receivers of 8k triangles, 4.6 ms at 16 or more)
 
 
 @dataclass

@@ -111,7 +111,7 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     vid = pair_view[:, None] * nv + tri_idx[pair_tri]  # (P, 3) flat vertex ids
     near_p = near_v[pair_view]
     w3 = qv[..., 2].ravel()[vid]
-    front = w3.min(1) >= near_p
+    front = np.minimum(np.minimum(w3[:, 0], w3[:, 1]), w3[:, 2]) >= near_p
     # pairs wholly beyond the near plane: project each vertex once per view, then gather
     full = np.nonzero(front)[0]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -133,41 +133,53 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
             src = np.concatenate([full, part[sp]])
     pv = pair_view[src]
     nxv, nyv = views.nx[pv], views.ny[pv]
+    # columns (contiguous per corner): reductions over a length-3 axis are slow in numpy
+    X0, X1, X2 = px.T.copy()
+    Y0, Y1, Y2 = py.T.copy()
     with np.errstate(invalid="ignore"):
-        ix0 = np.clip(np.ceil(px.min(1) - 0.5), 0, nxv).astype(np.int64)
-        ix1 = np.clip(np.floor(px.max(1) - 0.5), -1, nxv - 1).astype(np.int64)
-        iy0 = np.clip(np.ceil(py.min(1) - 0.5), 0, nyv).astype(np.int64)
-        iy1 = np.clip(np.floor(py.max(1) - 0.5), -1, nyv - 1).astype(np.int64)
-    counts = np.maximum(ix1 - ix0 + 1, 0) * np.maximum(iy1 - iy0 + 1, 0)
-    # only triangles that cover some pixel centre's bounding box go on
-    live = np.nonzero(counts > 0)[0]
-    px, py, iw, src, pv = px[live], py[live], iw[live], src[live], pv[live]
-    ix0, iy0, counts = ix0[live], iy0[live], counts[live]
-    bw = ix1[live] - ix0 + 1
+        ix0 = np.clip(np.ceil(np.minimum(np.minimum(X0, X1), X2) - 0.5), 0, nxv).astype(np.int64)
+        ix1 = np.clip(np.floor(np.maximum(np.maximum(X0, X1), X2) - 0.5), -1, nxv - 1).astype(np.int64)
+        iy0 = np.clip(np.ceil(np.minimum(np.minimum(Y0, Y1), Y2) - 0.5), 0, nyv).astype(np.int64)
+        iy1 = np.clip(np.floor(np.maximum(np.maximum(Y0, Y1), Y2) - 0.5), -1, nyv - 1).astype(np.int64)
+    bw = ix1 - ix0 + 1
+    bh = iy1 - iy0 + 1
+    # only triangles whose bounding box holds some pixel centre go on
+    live = np.nonzero((bw > 0) & (bh > 0))[0]
+    X0, X1, X2, Y0, Y1, Y2 = X0[live], X1[live], X2[live], Y0[live], Y1[live], Y2[live]
+    iw = iw[live]
+    src, pv, ix0, iy0, bw, bh = src[live], pv[live], ix0[live], iy0[live], bw[live], bh[live]
     # barycentric coordinates as affine functions of the pixel position: b_k = al*x + be*y + ga
-    x0_, y0_ = px[:, 0], py[:, 0]
-    ex1, ey1 = px[:, 1] - x0_, py[:, 1] - y0_
-    ex2, ey2 = px[:, 2] - x0_, py[:, 2] - y0_
+    ex1, ey1 = X1 - X0, Y1 - Y0
+    ex2, ey2 = X2 - X0, Y2 - Y0
     area2 = ex1 * ey2 - ex2 * ey1
     ok = (np.abs(area2) > 1e-12 * (np.abs(ex1 * ey2) + np.abs(ex2 * ey1)) + 1e-300) & np.isfinite(area2)
-    counts = np.where(ok, counts, 0)
+    counts = np.where(ok, bw * bh, 0)
     inv = np.where(ok, 1.0 / np.where(ok, area2, 1.0), 0.0)
     # b1 = ((x - x0) ey2 - (y - y0) ex2) / area2 ; b2 = ((y - y0) ex1 - (x - x0) ey1) / area2
     al1, be1 = ey2 * inv, -ex2 * inv
     al2, be2 = -ey1 * inv, ex1 * inv
+    ga1, ga2 = -(al1 * X0 + be1 * Y0), -(al2 * X0 + be2 * Y0)
+    d0 = iw[:, 0]
+    d1, d2 = iw[:, 1] - d0, iw[:, 2] - d0  # depth 1/w = d0 + d1 b1 + d2 b2
     # top-left fill rule: a pixel centre exactly on an edge belongs to the triangle for which that
     # edge, run counter-clockwise, points up (or left when horizontal); two triangles sharing the
     # edge run it in opposite directions, so exactly one of them owns such a pixel. Written as a
     # threshold: b >= 0 on an owned edge, b >= the smallest positive double (b > 0) on the others.
     sgn = np.sign(area2)
+    xs, ys = (X0, X1, X2), (Y0, Y1, Y2)
     thr = []
     for k in range(3):
-        ddx = sgn * (px[:, (k + 2) % 3] - px[:, (k + 1) % 3])
-        ddy = sgn * (py[:, (k + 2) % 3] - py[:, (k + 1) % 3])
+        ddx = sgn * (xs[(k + 2) % 3] - xs[(k + 1) % 3])
+        ddy = sgn * (ys[(k + 2) % 3] - ys[(k + 1) % 3])
         thr.append(np.where((ddy > 0) | ((ddy == 0) & (ddx < 0)), 0.0, 5e-324))
-    # per-pair table, gathered once per candidate pixel; depth 1/w = c0 + c1 b1 + c2 b2
-    tab = np.stack([al1, be1, -(al1 * x0_ + be1 * y0_), al2, be2, -(al2 * x0_ + be2 * y0_),
-                    iw[:, 0], iw[:, 1] - iw[:, 0], iw[:, 2] - iw[:, 0], thr[0], thr[1], thr[2]], axis=1)
+    t0, t1, t2 = thr
+    # bounding-box classes: boxes up to 2x2, 3x3, ... 8x8 pixels are tested on a fixed grid of
+    # candidates by broadcasting (no per-pixel gathers); larger boxes are expanded pixel by pixel
+    box = np.maximum(bw, bh)
+    sides = (2, 3, 4, 6, 8)
+    size_class = np.searchsorted(np.array(sides), box)  # len(sides): expanded pixel by pixel
+    # per-pair table for the large triangles, gathered once per candidate pixel
+    tab = np.stack([al1, be1, ga1, al2, be2, ga2, d0, d1, d2, t0, t1, t2])
 
     pix_per_view = views.nx * views.ny
     view_off = np.concatenate([[0], np.cumsum(pix_per_view)])
@@ -178,31 +190,58 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     group_of_view = (np.concatenate([[0], view_cum[:-1]]) // CANDIDATE_BUDGET).astype(np.int64)
     tri_group = group_of_view[pv[order]]
     bounds = np.concatenate([[0], np.nonzero(np.diff(tri_group))[0] + 1, [len(order)]])
+    grids = []
+    for side in sides:
+        gy, gx = np.divmod(np.arange(side * side), side)
+        grids.append((gx[:, None], gy[:, None]))
     for g0, g1 in zip(bounds[:-1], bounds[1:]):
         gsel = order[g0:g1]
-        sel = gsel[counts[gsel] > 0]
-        if len(sel) == 0:
+        gsel = gsel[counts[gsel] > 0]
+        if len(gsel) == 0:
             continue
-        c = counts[sel]
-        tot = int(c.sum())
-        ti = np.repeat(np.arange(len(sel)), c)
-        local = np.arange(tot) - np.repeat(np.cumsum(c) - c, c)
-        s = sel[ti]
-        iy_l, ix_l = np.divmod(local, bw[s])
-        ix = ix0[s] + ix_l
-        iy = iy0[s] + iy_l
-        xc, yc = ix + 0.5, iy + 0.5
-        g = tab[s]
-        b1 = g[:, 0] * xc + g[:, 1] * yc + g[:, 2]
-        b2 = g[:, 3] * xc + g[:, 4] * yc + g[:, 5]
-        depth = g[:, 6] + b1 * g[:, 7] + b2 * g[:, 8]  # 1/w interpolated, larger is nearer
-        inside = (1.0 - b1 - b2 >= g[:, 9]) & (b1 >= g[:, 10]) & (b2 >= g[:, 11])
-        s, ix, iy, depth = s[inside], ix[inside], iy[inside], depth[inside]
-        v = pv[s]
-        gpix = view_off[v] + iy * views.nx[v] + ix
-        base = int(view_off[pv[sel].min()])
-        lp = gpix - base
-        zbuf = np.full(int(lp.max()) + 1 if len(lp) else 1, -np.inf)
+        parts = []
+        cls = size_class[gsel]
+        for c_id, (offs_x, offs_y) in enumerate(grids):
+            ss = gsel[cls == c_id]
+            if len(ss) == 0:
+                continue
+            cx = ix0[ss] + offs_x
+            cy = iy0[ss] + offs_y
+            xc, yc = cx + 0.5, cy + 0.5
+            b1 = al1[ss] * xc + be1[ss] * yc + ga1[ss]
+            b2 = al2[ss] * xc + be2[ss] * yc + ga2[ss]
+            m = (offs_x < bw[ss]) & (offs_y < bh[ss])
+            m &= (1.0 - b1 - b2 >= t0[ss]) & (b1 >= t1[ss]) & (b2 >= t2[ss])
+            k, j = np.nonzero(m)
+            sj = ss[j]
+            parts.append((sj, cx[k, j], cy[k, j], d0[sj] + b1[k, j] * d1[sj] + b2[k, j] * d2[sj]))
+        # larger triangles: every pixel centre of the bounding box
+        sl = gsel[cls == len(sides)]
+        if len(sl):
+            c = counts[sl]
+            tot = int(c.sum())
+            ti = np.repeat(np.arange(len(sl)), c)
+            local = np.arange(tot) - np.repeat(np.cumsum(c) - c, c)
+            s_ = sl[ti]
+            iy_l, ix_l = np.divmod(local, bw[s_])
+            ix = ix0[s_] + ix_l
+            iy = iy0[s_] + iy_l
+            xc, yc = ix + 0.5, iy + 0.5
+            g = np.take(tab, s_, axis=1)
+            b1 = g[0] * xc + g[1] * yc + g[2]
+            b2 = g[3] * xc + g[4] * yc + g[5]
+            depth = g[6] + b1 * g[7] + b2 * g[8]
+            inside = (1.0 - b1 - b2 >= g[9]) & (b1 >= g[10]) & (b2 >= g[11])
+            parts.append((s_[inside], ix[inside], iy[inside], depth[inside]))
+        if not parts:
+            continue
+        s_, ix, iy, depth = (np.concatenate(z) for z in zip(*parts)) if len(parts) > 1 else parts[0]
+        if len(s_) == 0:
+            continue
+        v = pv[s_]
+        base = int(view_off[pv[gsel].min()])
+        lp = view_off[v] - base + iy * views.nx[v] + ix
+        zbuf = np.full(int(lp.max()) + 1, -np.inf)
         np.maximum.at(zbuf, lp, depth)
         zc = zbuf[lp]
         win = depth >= zc
@@ -211,21 +250,24 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
         owner = np.full(len(zbuf), -1, dtype=np.int64)
         owner[lp[cand]] = cand
         win[cand] = owner[lp[cand]] == cand
+        src_pair = src[s_]
+        if not hybrid:
+            wv, wi, wj = v[win], ix[win], iy[win]
+            win_w += np.bincount(src_pair[win], weights=weight_fn(wv, wi, wj), minlength=npairs)
+            continue
         wts = weight_fn(v, ix, iy)
-        src_pair = src[s]
         win_w += np.bincount(src_pair[win], weights=wts[win], minlength=npairs)
-        if hybrid:
-            win_n += np.bincount(src_pair[win], minlength=npairs)
-            # covered = won or clearly hidden; a candidate that lost only a depth tie (the same
-            # surface) is neither, so a wholly visible triangle counts 1
-            counted = win | (depth < zc * (1.0 - 1e-9))
-            in_w += np.bincount(src_pair[counted], weights=wts[counted], minlength=npairs)
-            in_n += np.bincount(src_pair[counted], minlength=npairs)
-            # pair_view is sorted, so the group's pairs (covering or not) are one index range
-            vlo, vhi = int(pv[gsel].min()), int(pv[gsel].max())
-            p0, p1 = np.searchsorted(pair_view, [vlo, vhi + 1])
-            _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, np.arange(p0, p1), in_n,
-                           zbuf, base, view_off, cen_vis)
+        win_n += np.bincount(src_pair[win], minlength=npairs)
+        # covered = won or clearly hidden; a candidate that lost only a depth tie (the same
+        # surface) is neither, so a wholly visible triangle counts 1
+        counted = win | (depth < zc * (1.0 - 1e-9))
+        in_w += np.bincount(src_pair[counted], weights=wts[counted], minlength=npairs)
+        in_n += np.bincount(src_pair[counted], minlength=npairs)
+        # pair_view is sorted, so the group's pairs (covering or not) are one index range
+        vlo, vhi = int(pv[gsel].min()), int(pv[gsel].max())
+        p0, p1 = np.searchsorted(pair_view, [vlo, vhi + 1])
+        _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, np.arange(p0, p1), in_n,
+                       zbuf, base, view_off, cen_vis)
     if hybrid:
         # pairs in views without any candidate: no z-buffer there, the centroid is visible if in view
         _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, None, in_n, None, 0,

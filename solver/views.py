@@ -129,9 +129,14 @@ def _active_pairs(points, normals, ctx):
     """Per receiver, the triangles that matter: emitting triangles facing the receiver, and (for an
     open emitter) its back-facing triangles and all occluder triangles as blockers; each only if
     some corner is above the receiver's horizon. Returns (mask (R, T_all), front (R, T_emit))."""
-    hv = ctx.all_vertices @ normals.T - np.einsum("ri,ri->r", points, normals)[None, :]  # (V, R)
-    above = (hv[ctx.all_tri_idx] > 0).any(1).T  # (R, T_all)
     te = ctx.n_emit
+    pn = np.einsum("ri,ri->r", points, normals)
+    if ctx.n_emit == len(ctx.all_tri_idx) and (normals @ ctx.centre - pn >= ctx.radius).all():
+        above = np.ones((len(points), te), dtype=bool)  # the whole bounding sphere is above
+    else:
+        hv = (ctx.all_vertices @ normals.T - pn[None, :]) > 0  # (V, R)
+        t = ctx.all_tri_idx
+        above = (hv[t[:, 0]] | hv[t[:, 1]] | hv[t[:, 2]]).T  # (R, T_all)
     front = points @ ctx.emit_normals.T - ctx.emit_offset[None, :] > 0
     mask = above
     if ctx.closed:
