@@ -19,7 +19,11 @@ from .views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
 RESOLUTION_RANGE = (8, 4096)
-DEFAULT_RESOLUTION = {"hemicube": 256, "paper": 256, "focused": 128, "hybrid": 64}
+DEFAULT_RESOLUTION = {"hemicube": 128, "paper": 128, "focused": 48, "hybrid": 64}
+# focused and hybrid fall back to a hemicube of FALLBACK_FACTOR x their resolution for receivers
+# within FOCUS_MIN_DISTANCE sphere radii of the lamp (measured on the spiral's near field: hemicube
+# 128 gives 0.11 % RMS, 256 gives 0.03 %)
+FALLBACK_FACTOR = 2
 PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall out of the CPU caches (measured: 2.2 ms per receiver at 4-8 receivers of 8k triangles, 4.6 ms at 16 or more)
 
 
@@ -164,13 +168,18 @@ def plan(ctx: SceneContext, n_occluders: int, method: str, resolution):
         else:
             why = "the emitter can shadow itself" if not ctx.convex else "occluders are present"
             decisions["visibility"] = f"z-buffer: {why}"
-            method = "hybrid"
+            method = "focused"
     if method == "analytic":
         return method, None, decisions
     n = resolution or DEFAULT_RESOLUTION[method]
     if method in ("hemicube", "paper") and n % 2:
         n += 1  # side faces have n/2 rows
     return method, n, decisions
+
+
+def fallback_resolution(res: int) -> int:
+    """The hemicube resolution used for receivers too near the lamp for the focused view."""
+    return min(RESOLUTION_RANGE[1], FALLBACK_FACTOR * res)
 
 
 def form_factor_chunk(ctx, p, n, method, res, counts):
@@ -182,7 +191,7 @@ def form_factor_chunk(ctx, p, n, method, res, counts):
         return projected_form_factors(p, n, ctx, method, res, "hemicube")
     far = np.linalg.norm(p - ctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * ctx.radius
     out = np.zeros((len(p), ctx.n_emit))
-    hres = res if res % 2 == 0 else res + 1
+    hres = fallback_resolution(res)
     if far.any():
         out[far] = projected_form_factors(p[far], n[far], ctx, method, res, "focused")
     if (~far).any():
@@ -226,6 +235,8 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     if method_used in ("focused", "hybrid"):
         decisions["focused_receivers"] = counts["focused"]
         decisions["hemicube_receivers"] = counts["hemicube"]
+        if counts["hemicube"]:
+            decisions["hemicube_resolution"] = fallback_resolution(res)
     decisions["emitter_closed"] = ctx.closed
     decisions["emitter_convex"] = ctx.convex
     return IrradianceResult(

@@ -343,7 +343,7 @@ def test_occluder_mesh_blocks():
         assert r.irradiance[0] == pytest.approx(case.exact, rel=aliasing_tol(res / 4)), method
     r = solver.compute_irradiance(mesh(case.vertices, tri_e), case.point[None], case.normal[None],
                                   exitance_w_m2=1.0, occluders=[occ])
-    assert r.method == "hybrid" and "occluders" in r.decisions["visibility"]
+    assert r.method == "focused" and "occluders" in r.decisions["visibility"]
 
 
 def test_spiral_self_shadowing_against_brute_force():

@@ -1,0 +1,309 @@
+"""numpy -> bpy and files: attributes, false colour, result copies, the summary, EXR/PNG/CSV.
+
+Where the attributes go. Values are computed at patch centroids (what the CSV and the EXR hold).
+
+* On the receiver's own mesh when its faces are the patches: a triangle mesh, every triangle within
+  the patch size, no modifier that changes the topology. `<name>_face` (FACE) is then exactly the
+  solver's value of each face; `<name>` (POINT) is the area-weighted mean of the faces around
+  each vertex, which Blender interpolates smoothly.
+* Otherwise on a result copy `<receiver>_hemilux`: one face per patch with its own three
+  vertices, a child of the receiver (which is hidden in the viewport), in the receiver's
+  collections. `<name>` (POINT) and `<name>_face` (FACE) both hold exactly the patch's value.
+  A rerun replaces the copy's mesh; the user's mesh is never touched.
+
+Either way face i of the result mesh is patch i, which is row i of the receiver's CSV.
+`<name>` is `illuminance_lux` or `irradiance_w_m2`; the FLOAT_COLOR POINT attribute
+COLOUR_ATTRIBUTE holds the false colour of `<name>`.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from .. import solver
+from ..solver.exr import write_exr
+from ..solver.meshio import atomic_write, write_result_csv, write_text_atomic
+from . import colour, scene_io
+from .props import ATTRIBUTE, UNIT_TEXT
+
+COPY_SUFFIX = "_hemilux"
+COLOUR_ATTRIBUTE = "hemilux_colour"
+RESULT_ATTRIBUTES = (*ATTRIBUTE.values(), *(a + "_face" for a in ATTRIBUTE.values()), COLOUR_ATTRIBUTE)
+SUMMARY_FILE = "hemilux_summary.json"
+
+
+# --- files -----------------------------------------------------------------------------------
+
+def exr_header(inp, out, k: int) -> dict:
+    """The EXR header attributes of receiver k (strings, ints and floats)."""
+    irr, st = out.irradiance, out.receivers[k].stats
+    head = {"hemilux:unit": UNIT_TEXT[inp.unit], "hemilux:method": irr.method,
+            "hemilux:resolution": int(irr.resolution or 0), "hemilux:receiver": inp.receivers[k].name,
+            "hemilux:emitter": inp.emitter_name,
+            "hemilux:patches": len(inp.receivers[k].patches)}
+    head.update({f"hemilux:{key}": float(st[key]) for key in ("min", "mean", "max", "u0")})
+    return head
+
+
+def write_files(inp, out) -> list:
+    """Write the CSV, EXR and PNG of every receiver and the JSON summary; returns the paths
+    written per receiver. Each file is written atomically (complete or not at all)."""
+    if inp.out_dir is None:
+        return [[] for _ in inp.receivers]
+    try:
+        os.makedirs(inp.out_dir, exist_ok=True)
+    except OSError as ex:
+        raise solver.SolverError(f"cannot create the output folder {inp.out_dir}: {ex.strerror}") from None
+    lo, hi = out.scale
+    unit = UNIT_TEXT[inp.unit]
+    written = []
+    for k, (rec, ro) in enumerate(zip(inp.receivers, out.receivers)):
+        base = os.path.join(inp.out_dir, rec.file_stem)
+        files = [base + ".csv"]
+        write_result_csv(files[0], rec.patches.centroids, rec.patches.normals, ro.values)
+        if ro.lightmap is not None:
+            files += [base + ".exr", base + ".png"]
+            write_exr(files[1], ro.lightmap, exr_header(inp, out, k))
+            shown = np.where(ro.covered, ro.lightmap, np.nan)  # no data outside the UV charts
+            rgb = colour.preview_image(shown, lo, hi, inp.colour["scale_type"],
+                                       inp.colour["colour_map"], unit)
+            with atomic_write(files[2]) as tmp:
+                colour.write_png(tmp, rgb)
+        written.append(files)
+    write_text_atomic(os.path.join(inp.out_dir, SUMMARY_FILE), json.dumps(summary_dict(inp, out), indent=2))
+    return written
+
+
+def summary_dict(inp, out) -> dict:
+    irr = out.irradiance
+    return {
+        "unit": UNIT_TEXT[inp.unit], "method": irr.method, "resolution": irr.resolution,
+        "decisions": {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
+                      for k, v in irr.decisions.items()},
+        "emitter": inp.emitter_name, **inp.flux, "emitter_area_m2": irr.emitter_area_m2,
+        "occluders": inp.occluder_names,
+        "escape_fraction": None if out.escape is None else float(out.escape.escape_fraction),
+        "seconds": round(out.seconds, 3),
+        "receivers": [{"name": r.name, "file": r.file_stem, "patches": len(r.patches),
+                       "on_own_mesh": r.on_own_mesh, **{k: float(v) for k, v in o.stats.items()}}
+                      for r, o in zip(inp.receivers, out.receivers)],
+    }
+
+
+# --- attributes ------------------------------------------------------------------------------
+
+def false_colour_rgba(values, lo, hi, kind, cmap) -> np.ndarray:
+    """(N*4,) float32 linear RGBA for a FLOAT_COLOR attribute."""
+    rgb = colour.to_linear(colour.colour_map(colour.normalise(values, lo, hi, kind), cmap))
+    return np.column_stack([rgb, np.ones(len(rgb))]).astype(np.float32).ravel()
+
+
+def _set_attribute(mesh, name, domain, values) -> None:
+    a = mesh.attributes.new(name, "FLOAT", domain)
+    a.data.foreach_set("value", np.asarray(values, np.float32))
+
+
+def _set_results(mesh, attr, point, face, scale_args) -> None:
+    """The raw values per point and per face, and the false colour of the point values."""
+    _set_attribute(mesh, attr, "POINT", point)
+    _set_attribute(mesh, attr + "_face", "FACE", face)
+    ca = mesh.color_attributes.new(COLOUR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+    ca.data.foreach_set("color", false_colour_rgba(point, *scale_args))
+    mesh.color_attributes.active_color = ca
+    mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
+    mesh.update()
+
+
+def remove_result_attributes(mesh) -> None:
+    for name in RESULT_ATTRIBUTES:
+        a = mesh.attributes.get(name)
+        if a is not None:
+            mesh.attributes.remove(a)
+
+
+def point_values_own_mesh(rec, values) -> np.ndarray:
+    """Per vertex: the area-weighted mean of the patches (faces) that share it."""
+    n = rec.topology[0]
+    idx = rec.patch_vertices.ravel()
+    w = np.repeat(rec.patches.areas, 3)
+    num = np.bincount(idx, weights=w * np.repeat(values, 3), minlength=n)
+    den = np.bincount(idx, weights=w, minlength=n)
+    return np.divide(num, den, out=np.zeros(n), where=den > 0)
+
+
+def _write_own_mesh(mesh, rec, values, attr, scale_args) -> None:
+    remove_result_attributes(mesh)
+    face = np.zeros(rec.topology[1])
+    face[rec.patch_polygon] = values
+    _set_results(mesh, attr, point_values_own_mesh(rec, values), face, scale_args)
+
+
+def _patch_mesh(name, rec, values, attr, scale_args):
+    """A new mesh with one face per patch (three vertices of its own), in the receiver's local
+    coordinates, with the patches' UVs and the result attributes."""
+    p = rec.patches
+    P = len(p)
+    # in a mirrored receiver's local space the winding flips back (see scene_io.read_geometry)
+    order = slice(None, None, -1) if np.linalg.det(rec.local_from_world[:3, :3]) < 0 else slice(None)
+    world = p.corners[:, order].reshape(-1, 3)
+    local = world @ rec.local_from_world[:3, :3].T + rec.local_from_world[:3, 3]
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(3 * P)
+    mesh.loops.add(3 * P)
+    mesh.polygons.add(P)
+    mesh.vertices.foreach_set("co", local.astype(np.float32).ravel())
+    mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * P, 3, dtype=np.int32))
+    mesh.loops.foreach_set("vertex_index", np.arange(3 * P, dtype=np.int32))
+    mesh.update(calc_edges=True)
+    if p.uv is not None:
+        uv = mesh.uv_layers.new(name="UVMap")
+        uv.data.foreach_set("uv", p.uv[:, order].reshape(-1).astype(np.float32))
+    _set_results(mesh, attr, np.repeat(values, 3), values, scale_args)
+    return mesh
+
+
+def result_copies(receiver) -> list:
+    """The result copies hemilux made for `receiver`."""
+    return [ob for ob in bpy.data.objects if ob.hemilux.result_of == receiver]
+
+
+def _remove_object(ob) -> None:
+    mesh = ob.data
+    bpy.data.objects.remove(ob)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
+
+
+def _write_copy(context, receiver, rec, values, attr, scale_args):
+    name = receiver.name + COPY_SUFFIX
+    mesh = _patch_mesh(name, rec, values, attr, scale_args)
+    old = result_copies(receiver)
+    for extra in old[1:]:
+        _remove_object(extra)
+    if old:
+        ob = old[0]
+        previous, ob.data = ob.data, mesh
+        if previous.users == 0:
+            bpy.data.meshes.remove(previous)
+    else:
+        ob = bpy.data.objects.new(name, mesh)
+        ob.hemilux.result_of = receiver
+    if ob.name not in context.scene.objects:  # new, or deleted by the user but still referenced
+        for coll in receiver.users_collection or (context.scene.collection,):
+            coll.objects.link(ob)
+    mesh.name = name
+    ob.parent = receiver
+    ob.matrix_parent_inverse = Matrix.Identity(4)
+    ob.matrix_basis = Matrix.Identity(4)
+    ob.hemilux.role = "NONE"
+    try:
+        receiver.hide_set(True)  # the copy lies on the receiver's surface
+        ob.hide_set(False)
+    except RuntimeError:  # not in the current view layer
+        pass
+    return ob
+
+
+# --- apply -----------------------------------------------------------------------------------
+
+def _targets(scene, inp) -> list:
+    """The receivers, checked against what was gathered (a modal run lets the user edit meanwhile)."""
+    obs = []
+    for rec in inp.receivers:
+        ob = scene.objects.get(rec.name)
+        if ob is None:
+            raise solver.SolverError(f"{rec.name} was deleted or renamed during the computation: "
+                                     f"nothing was changed, compute again")
+        if ob.mode != "OBJECT":
+            raise solver.SolverError(f"{ob.name} is in {ob.mode.title()} Mode: nothing was changed")
+        if rec.on_own_mesh and (ob.type != "MESH" or scene_io.mesh_topology(ob.data) != rec.topology):
+            raise solver.SolverError(f"{ob.name}'s mesh changed during the computation: nothing was "
+                                     f"changed, compute again")
+        obs.append(ob)
+    return obs
+
+
+def apply(context, inp, out) -> None:
+    """Write the files, then the results into the scene. Everything that can fail is checked or
+    written before the scene is touched, so an error leaves the scene as it was."""
+    scene = context.scene
+    obs = _targets(scene, inp)
+    files = write_files(inp, out)
+    attr = ATTRIBUTE[inp.unit]
+    scale_args = (*out.scale, inp.colour["scale_type"], inp.colour["colour_map"])
+    displays = []
+    for ob, rec, ro in zip(obs, inp.receivers, out.receivers):
+        if rec.on_own_mesh:
+            copies = result_copies(ob)
+            for copy in copies:
+                _remove_object(copy)
+            if copies and ob.name in context.view_layer.objects:
+                ob.hide_set(False)  # it was hidden behind its copy
+            _write_own_mesh(ob.data, rec, ro.values, attr, scale_args)
+            displays.append(ob)
+        else:
+            if ob.type == "MESH":
+                remove_result_attributes(ob.data)
+            displays.append(_write_copy(context, ob, rec, ro.values, attr, scale_args))
+    _store_summary(scene, inp, out, obs, displays, files)
+
+
+def _store_summary(scene, inp, out, obs, displays, files) -> None:
+    r = scene.hemilux.results
+    irr = out.irradiance
+    r.valid = True
+    r.unit, r.attribute = UNIT_TEXT[inp.unit], ATTRIBUTE[inp.unit]
+    r.method, r.resolution = irr.method, int(irr.resolution or 0)
+    r.emitter = inp.emitter_name
+    r.escape_fraction = -1.0 if out.escape is None else float(out.escape.escape_fraction)
+    r.seconds = out.seconds
+    r.output_dir = inp.out_dir or ""
+    r.receivers.clear()
+    for ob, disp, rec, ro, fl in zip(obs, displays, inp.receivers, out.receivers, files):
+        item = r.receivers.add()
+        item.name, item.receiver, item.display = rec.name, ob, disp
+        item.patches = len(rec.patches)
+        item.minimum, item.mean = ro.stats["min"], ro.stats["mean"]
+        item.maximum, item.u0 = ro.stats["max"], ro.stats["u0"]
+        item.files = ";".join(fl)
+    _store_legend(r, *out.scale, inp.colour["scale_type"], inp.colour["colour_map"])
+
+
+def _store_legend(r, lo, hi, kind, cmap) -> None:
+    r.scale_lo, r.scale_hi, r.scale_type, r.colour_map = lo, hi, kind, cmap
+    ticks = colour.legend_ticks(lo, hi, kind)
+    rgb = colour.colour_map(colour.normalise(ticks, lo, hi, kind), cmap)
+    r.legend.clear()
+    for v, c in zip(ticks, rgb):
+        row = r.legend.add()
+        row.value, row.colour = float(v), tuple(float(x) for x in c)
+
+
+def recolour(scene) -> None:
+    """Colour the last results again with the scene's current colour scale and map."""
+    s, r = scene.hemilux, scene.hemilux.results
+    meshes = [item.display.data for item in r.receivers
+              if item.display is not None and item.display.type == "MESH"
+              and item.display.data.attributes.get(r.attribute) is not None]
+    if not meshes:
+        raise solver.SolverError("no result attributes found: compute first")
+
+    def values(mesh, name):
+        a = mesh.attributes[name]
+        v = np.empty(len(a.data), np.float32)
+        a.data.foreach_get("value", v)
+        return v
+
+    patch_values = np.concatenate([values(m, r.attribute + "_face") for m in meshes])
+    lo, hi = colour.scale_range(patch_values, s.scale_mode, s.scale_min, s.scale_max, s.scale_type)
+    for mesh in meshes:
+        ca = mesh.color_attributes.get(COLOUR_ATTRIBUTE)
+        if ca is not None:
+            ca.data.foreach_set("color", false_colour_rgba(values(mesh, r.attribute), lo, hi,
+                                                           s.scale_type, s.colour_map))
+        mesh.update()
+    _store_legend(r, lo, hi, s.scale_type, s.colour_map)

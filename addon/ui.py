@@ -1,0 +1,156 @@
+"""The "Illuminance" tab of the 3D View's sidebar (N). Drawing only."""
+import bpy
+
+from .colour import format_value
+from .ops import role_objects
+from .scene_io import MESH_LIKE
+
+
+class VIEW3D_PT_hemilux(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Illuminance"
+    bl_label = "Illuminance"
+
+    def draw(self, context):
+        layout = self.layout
+        scene, rt = context.scene, context.window_manager.hemilux
+        emitters, receivers, occluders = role_objects(scene)
+
+        col = layout.column(align=True)
+        col.operator("hemilux.set_roles", icon="RESTRICT_SELECT_OFF")
+        lamp = emitters[0].name if len(emitters) == 1 else (f"{len(emitters)} lamps" if emitters else "none")
+        col.label(text=f"Lamp: {lamp}", icon="LIGHT")
+        col.label(text=f"Receivers: {len(receivers)}   Occluders: {len(occluders)}", icon="MESH_PLANE")
+
+        ob = context.active_object
+        if ob is not None and ob.type in MESH_LIKE:
+            box = layout.box()
+            hx = ob.hemilux
+            if hx.result_of is not None:
+                box.label(text=f"{ob.name}: results of {hx.result_of.name}", icon="INFO")
+            else:
+                box.prop(hx, "role", text=ob.name)
+                if hx.role == "EMITTER":
+                    row = box.row(align=True)
+                    row.prop(hx, "flux")
+                    row.prop(hx, "flux_unit", text="")
+                    box.prop(hx, "emitter_patch_size")
+                elif hx.role == "RECEIVER":
+                    box.prop(hx, "patch_size")
+
+        if rt.running:
+            layout.progress(factor=rt.progress, type="BAR", text=rt.status or "Computing")
+            layout.operator("hemilux.cancel", icon="CANCEL")
+        else:
+            row = layout.row()
+            row.scale_y = 1.5
+            row.operator("hemilux.compute", icon="LIGHT_SUN")
+
+
+class VIEW3D_PT_hemilux_settings(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Illuminance"
+    bl_label = "Settings"
+    bl_parent_id = "VIEW3D_PT_hemilux"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.hemilux
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.enabled = not context.window_manager.hemilux.running
+        col = layout.column()
+        col.prop(s, "method")
+        col.prop(s, "resolution")
+        col.prop(s, "unit")
+        col.separator()
+        col.prop(s, "compute_escape")
+        sub = col.column()
+        sub.active = s.compute_escape
+        sub.prop(s, "escape_resolution", text="Resolution")
+        sub.prop(s, "escape_samples", text="Samples")
+        col.separator()
+        col.prop(s, "write_files")
+        sub = col.column()
+        sub.active = s.write_files
+        sub.prop(s, "output_folder", text="Folder")
+        sub.prop(s, "lightmap_size")
+
+
+class VIEW3D_PT_hemilux_results(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Illuminance"
+    bl_label = "Results"
+    bl_parent_id = "VIEW3D_PT_hemilux"
+
+    def draw(self, context):
+        r = context.scene.hemilux.results
+        layout = self.layout
+        if not r.valid:
+            layout.label(text="Not computed yet")
+            return
+        layout.label(text=f"{r.method}{f' {r.resolution}' if r.resolution else ''}, {r.seconds:.1f} s, "
+                          f"in {r.unit}")
+        if r.escape_fraction >= 0:
+            layout.label(text=f"{r.emitter}: escape efficiency {r.escape_fraction:.1%}", icon="LIGHT")
+        grid = layout.grid_flow(row_major=True, columns=5, even_columns=False, align=True)
+        for head in ("Receiver", "Min", "Mean", "Max", "U0"):
+            grid.label(text=head)
+        for item in r.receivers:
+            grid.label(text=item.name)
+            for v in (item.minimum, item.mean, item.maximum):
+                grid.label(text=format_value(v))
+            grid.label(text=f"{item.u0:.2f}")
+        if r.output_dir:
+            layout.label(text=f"Files: {r.output_dir}", icon="FILE_FOLDER")
+        layout.operator("hemilux.show_colours", icon="SHADING_SOLID")
+
+
+class VIEW3D_PT_hemilux_legend(bpy.types.Panel):
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Illuminance"
+    bl_label = "Legend"
+    bl_parent_id = "VIEW3D_PT_hemilux"
+
+    def draw(self, context):
+        s = context.scene.hemilux
+        r = s.results
+        layout = self.layout
+        if r.valid:
+            col = layout.column(align=True)
+            for row_item in r.legend:
+                row = col.row(align=True)
+                split = row.split(factor=0.25, align=True)
+                split.prop(row_item, "colour", text="")  # a swatch (drawn, not meant to be edited)
+                split.label(text=f"{format_value(row_item.value)} {r.unit}")
+            col.label(text=f"{r.scale_type.lower()} scale, {r.colour_map.lower()}")
+        box = layout.box()
+        box.use_property_split = True
+        box.use_property_decorate = False
+        box.prop(s, "scale_mode")
+        if s.scale_mode == "FIXED":
+            col = box.column(align=True)
+            col.prop(s, "scale_min")
+            col.prop(s, "scale_max")
+        box.prop(s, "scale_type")
+        box.prop(s, "colour_map")
+        box.operator("hemilux.recolour", icon="COLOR")
+
+
+CLASSES = (VIEW3D_PT_hemilux, VIEW3D_PT_hemilux_settings, VIEW3D_PT_hemilux_results,
+           VIEW3D_PT_hemilux_legend)
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,158 @@
+"""Write the bundled .blend scenes, roles set, ready for Compute Illuminance or the batch command.
+
+    .venv-42/bin/python blend_scenes/make_blend_scenes.py   (needs the bpy module)
+
+Run it with the oldest Blender the extension supports, bpy 4.2 (python3.11 -m venv .venv-42 &&
+.venv-42/bin/pip install bpy==4.2.23 "numpy<2"): Blender 4.2 cannot read a .blend saved by 5.0
+("not a blend file"), while 5.0 reads 4.2's files. The committed files were written by 4.2.23.
+
+spiral_desk.blend  a spiral CFL (1200 lm) with its ballast housing (occluder), 0.5 m above the
+                   centre of a 1.0 x 0.6 m desk (receiver, 5 cm patches)
+stick_room.blend   a 3U stick CFL (900 lm) with its housing hanging in a 3 x 3 x 2.7 m room whose
+                   floor, ceiling and four walls are receivers (25 cm patches)
+
+The lamp meshes come from solver/lamps.py (metres, lamp axis z, base up). Files are saved
+compressed; each is well under 1 MB.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tools")]
+_TMP = tempfile.TemporaryDirectory(prefix="hemilux-scenes-")
+os.environ.setdefault("BLENDER_USER_RESOURCES", os.path.join(_TMP.name, "blender"))  # before bpy
+
+import bpy  # noqa: E402
+
+from blender_cli import install_extension  # noqa: E402
+from solver import lamps  # noqa: E402
+
+
+def mesh_object(name, vertices, faces, uv=None, collection=None, smooth=False):
+    """A new object with a mesh of `faces` (a list of vertex-index sequences, any sizes);
+    uv: per face corner (sum of face sizes, 2), in face order."""
+    mesh = bpy.data.meshes.new(name)
+    sizes = np.array([len(f) for f in faces])
+    mesh.vertices.add(len(vertices))
+    mesh.loops.add(int(sizes.sum()))
+    mesh.polygons.add(len(faces))
+    mesh.vertices.foreach_set("co", np.asarray(vertices, np.float32).ravel())
+    mesh.polygons.foreach_set("loop_start", np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int32))
+    mesh.loops.foreach_set("vertex_index", np.concatenate([np.asarray(f) for f in faces]).astype(np.int32))
+    mesh.update(calc_edges=True)
+    if uv is not None:
+        mesh.uv_layers.new(name="UVMap").data.foreach_set("uv", np.asarray(uv, np.float32).ravel())
+    if smooth:
+        mesh.polygons.foreach_set("use_smooth", np.ones(len(faces), bool))
+    mesh.validate()
+    ob = bpy.data.objects.new(name, mesh)
+    (collection or bpy.context.scene.collection).objects.link(ob)
+    return ob
+
+
+def solver_mesh_object(name, m, location, collection=None):
+    ob = mesh_object(name, m.vertices, m.triangles.tolist(), collection=collection, smooth=True)
+    ob.location = location
+    return ob
+
+
+def rectangle(name, origin, edge_u, edge_v, patch_size, collection=None):
+    """A one-quad receiver: corners origin, +u, +u+v, +v (normal u x v), UVs over [0, 1]^2."""
+    o, u, v = (np.asarray(x, float) for x in (origin, edge_u, edge_v))
+    ob = mesh_object(name, [o, o + u, o + u + v, o + v], [(0, 1, 2, 3)],
+                     uv=[(0, 0), (1, 0), (1, 1), (0, 1)], collection=collection)
+    ob.hemilux.role = "RECEIVER"
+    ob.hemilux.patch_size = patch_size
+    return ob
+
+
+def lamp_with_housing(lamp_mesh, name, centre, flux_lm, collection):
+    lamp = solver_mesh_object(name, lamp_mesh, centre, collection)
+    lamp.hemilux.role = "EMITTER"
+    lamp.hemilux.flux, lamp.hemilux.flux_unit = flux_lm, "LM"
+    housing = solver_mesh_object(name + " housing", lamps.ballast_housing(lamp_mesh.vertices[:, 2].max()),
+                                 centre, collection)
+    housing.hemilux.role = "OCCLUDER"
+    return lamp
+
+
+def new_scene(label):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.name = label
+    scene.unit_settings.system = "METRIC"
+    scene.unit_settings.scale_length = 1.0
+    s = scene.hemilux
+    s.method = "auto"
+    s.unit = "LUX"
+    s.compute_escape = True
+    s.lightmap_size = 256
+    coll = bpy.data.collections.new(label)
+    scene.collection.children.link(coll)
+    return scene, coll
+
+
+def camera(location, target):
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    bpy.context.scene.collection.objects.link(cam)
+    cam.location = location
+    d = np.asarray(target, float) - np.asarray(location, float)
+    from mathutils import Vector
+    cam.rotation_euler = Vector(d).to_track_quat("-Z", "Y").to_euler()
+    bpy.context.scene.camera = cam
+
+
+def save(name):
+    path = os.path.join(HERE, name)
+    bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    print(f"{path}: {os.path.getsize(path) / 1e6:.2f} MB")
+
+
+def spiral_desk():
+    scene, coll = new_scene("spiral_desk")
+    scene.hemilux.output_folder = "//spiral_desk_hemilux/"
+    desk_z = 0.75
+    lamp_with_housing(lamps.spiral_cfl(), "Spiral CFL", (0.0, 0.0, desk_z + 0.5), 1200.0, coll)
+    rectangle("Desk", (-0.5, -0.3, desk_z), (1.0, 0, 0), (0, 0.6, 0), 0.05, coll)
+    camera((1.2, -1.4, 1.9), (0.0, 0.0, desk_z + 0.1))
+    save("spiral_desk.blend")
+
+
+def stick_room():
+    scene, coll = new_scene("stick_room")
+    scene.hemilux.output_folder = "//stick_room_hemilux/"
+    w, d, h, p = 3.0, 3.0, 2.7, 0.25
+    lamp = lamps.stick_3u()
+    top = lamp.vertices[:, 2].max() + 0.040  # the housing's top
+    lamp_with_housing(lamp, "3U CFL", (0.0, 0.0, h - 0.45 - top), 900.0, coll)
+    x0, y0 = -w / 2, -d / 2
+    # each rectangle's normal (edge_u x edge_v) points into the room
+    rectangle("Floor", (x0, y0, 0), (w, 0, 0), (0, d, 0), p, coll)
+    rectangle("Ceiling", (x0, y0, h), (0, d, 0), (w, 0, 0), p, coll)
+    rectangle("Wall South", (x0, y0, 0), (0, 0, h), (w, 0, 0), p, coll)
+    rectangle("Wall North", (x0, -y0, 0), (w, 0, 0), (0, 0, h), p, coll)
+    rectangle("Wall West", (x0, y0, 0), (0, d, 0), (0, 0, h), p, coll)
+    rectangle("Wall East", (-x0, y0, 0), (0, 0, h), (0, d, 0), p, coll)
+    camera((1.3, -1.3, 1.6), (-0.5, 0.5, 1.0))
+    save("stick_room.blend")
+
+
+def main():
+    if bpy.app.version >= (4, 3, 0):
+        print(f"warning: bpy {bpy.app.version_string} writes files that Blender 4.2 cannot open; "
+              f"use bpy 4.2 for the files you commit", file=sys.stderr)
+    # Object.hemilux and Scene.hemilux come from the extension, built from this checkout and
+    # installed in a temporary user folder; the .blend files store them as plain ID properties.
+    install_extension(os.path.join(_TMP.name, "dist"))
+    spiral_desk()
+    stick_room()
+
+
+if __name__ == "__main__":
+    main()

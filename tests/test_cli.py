@@ -1,0 +1,385 @@
+"""The command line `python -m solver ...`, run as a user would (subprocess)."""
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solver.lamps import desk, spiral_cfl
+from solver.mesh import Mesh, make_patches, mesh_from_arrays
+from solver.meshio import write_obj
+
+ROOT = Path(__file__).absolute().parent.parent
+
+
+def _core_works(fn) -> bool:
+    """False only while the core still raises NotImplementedError; any other failure lets the
+    tests run (and show it)."""
+    try:
+        fn()
+    except NotImplementedError:
+        return False
+    except Exception:
+        return True
+    return True
+
+
+def _irradiance_probe():
+    from solver import compute_irradiance
+    sq = mesh_from_arrays([[-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1.0]], [[0, 2, 1], [0, 3, 2]])[0]
+    compute_irradiance(sq, [[0, 0, 0.0]], [[0, 0, 1.0]], exitance_w_m2=1.0, method="analytic")
+
+
+def _escape_probe():
+    from solver import compute_escape
+    compute_escape(box(), method="hemicube", resolution=8)
+
+
+def box(size=0.02, flip=False):
+    """A closed axis-aligned cube, outward (or inward with flip)."""
+    v = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], dtype=float) * size
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    t = np.array([[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads])
+    if flip:
+        t = t[:, ::-1]
+    return Mesh(v, t, None, "box")
+
+
+needs_irradiance = pytest.mark.skipif(not _core_works(_irradiance_probe),
+                                      reason="solver core (compute_irradiance) not implemented yet")
+needs_escape = pytest.mark.skipif(not _core_works(_escape_probe),
+                                  reason="solver core (compute_escape) not implemented yet")
+
+
+def _is_number(text):
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def run(*args, cwd=None):
+    """Run `python -m solver ARGS` from the repository root; file names (anything with a dot or a
+    slash that is not a number) are taken relative to the folder `cwd`."""
+    args = [str(a) for a in args]
+    if cwd is not None:
+        args = [str(Path(cwd) / a) if not a.startswith("-") and ("." in a or "/" in a) and not _is_number(a)
+                else a for a in args]
+    return subprocess.run([sys.executable, "-m", "solver", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+
+
+def fcorner(a, b, c):
+    """Modest #10: element under one corner of an a x b rectangle at distance c; odd in a and b."""
+    A, B = a / c, b / c
+    return (A / np.sqrt(1 + A * A) * np.arctan(B / np.sqrt(1 + A * A))
+            + B / np.sqrt(1 + B * B) * np.arctan(A / np.sqrt(1 + B * B))) / (2 * np.pi)
+
+
+def rect_ff(px, py, x0, x1, y0, y1, c):
+    """Element at (px, py), facing the parallel rectangle [x0,x1]x[y0,y1] at distance c
+    (superposition of signed corner rectangles)."""
+    return (fcorner(x1 - px, y1 - py, c) - fcorner(x0 - px, y1 - py, c)
+            - fcorner(x1 - px, y0 - py, c) + fcorner(x0 - px, y0 - py, c))
+
+
+def write_square_emitter(path, a=0.4, b=0.3, c=0.5, scale=1.0):
+    """a x b rectangle centred over the origin at height c, facing down (-z)."""
+    v = np.array([[-a / 2, -b / 2, c], [a / 2, -b / 2, c], [a / 2, b / 2, c], [-a / 2, b / 2, c]]) * scale
+    write_obj(path, Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), None, "square"), decimals=9)
+
+
+POINTS = np.array([[0.0, 0.0, 0.0], [0.1, 0.05, 0.0], [-0.15, 0.1, 0.0], [0.6, -0.4, 0.0], [0.2, 0.15, 0.0]])
+
+
+def write_points(path, pts=POINTS, normals=None, scale=1.0):
+    normals = np.tile([0.0, 0.0, 1.0], (len(pts), 1)) if normals is None else normals
+    rows = "".join(",".join(f"{x:.17g}" for x in (*p * scale, *n)) + "\n" for p, n in zip(pts, normals))
+    Path(path).write_text("x,y,z,nx,ny,nz\n" + rows)
+
+
+def read_result(path):
+    lines = Path(path).read_text().splitlines()
+    assert lines[0] == "x,y,z,nx,ny,nz,E"
+    return np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
+@pytest.fixture
+def scene(tmp_path):
+    write_square_emitter(tmp_path / "lamp.obj")
+    write_points(tmp_path / "pts.csv")
+    write_obj(tmp_path / "desk.obj", desk(1.0, 0.6, 0.0, quads=(2, 2)))
+    mesh = desk(1.0, 0.6, 0.0, quads=(1, 1))
+    write_obj(tmp_path / "nouv.obj", Mesh(mesh.vertices, mesh.triangles, None, "nouv"))
+    write_obj(tmp_path / "inward.obj", box(flip=True))
+    write_obj(tmp_path / "box.obj", box())
+    (tmp_path / "empty.obj").write_text("")
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    (tmp_path / "nan.csv").write_text("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,nan,0,0,0,1\n")
+    (tmp_path / "zero.csv").write_text("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,0,0,0,0,0\n")
+    (tmp_path / "header.csv").write_text("x,y,z\n0,0,0\n")
+    (tmp_path / "cols.csv").write_text("x,y,z,nx,ny,nz\n0,0,0,0,0,1,7\n")
+    (tmp_path / "dir.obj").mkdir()
+    return tmp_path
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input: exit 2, one line "error: ...", no output file
+
+
+BAD = {
+    "missing emitter": ["--emitter", "none.obj"],
+    "emitter is a folder": ["--emitter", "dir.obj"],
+    "empty emitter": ["--emitter", "empty.obj"],
+    "zero-area emitter": ["--emitter", "flat.obj"],
+    "emitter format": ["--emitter", "pts.csv"],
+    "inward emitter": ["--emitter", "inward.obj"],
+    "flip an outward emitter": ["--emitter", "box.obj", "--flip-normals"],
+    "missing receivers": ["--receivers", "none.csv"],
+    "receiver format": ["--receivers", "lamp.txt"],
+    "NaN point": ["--receivers", "nan.csv"],
+    "zero-length normal": ["--receivers", "zero.csv"],
+    "points header": ["--receivers", "header.csv"],
+    "points columns": ["--receivers", "cols.csv"],
+    "missing occluder": ["--occluder", "none.obj"],
+    "flux zero": ["--flux-lm", "0"],
+    "flux negative": ["--flux-lm", "-900"],
+    "flux nan": ["--flux-lm", "nan"],
+    "flux inf": ["--flux-lm", "inf"],
+    "flux word": ["--flux-lm", "lots"],
+    "two fluxes": ["--flux-w", "5"],
+    "unknown method": ["--method", "raytrace"],
+    "resolution low": ["--resolution", "7"],
+    "resolution high": ["--resolution", "4097"],
+    "resolution word": ["--resolution", "big"],
+    "unknown unit": ["--unit", "inch"],
+    "workers zero": ["--workers", "0"],
+    "patch size zero": ["--patch-size", "0"],
+    "patch size negative": ["--receivers", "desk.obj", "--patch-size", "-0.1"],
+    "exr with points": ["--exr", "map.exr", "--exr-size", "64x32"],
+    "exr without uv": ["--receivers", "nouv.obj", "--exr", "map.exr", "--exr-size", "64x32"],
+    "exr without size": ["--receivers", "desk.obj", "--exr", "map.exr"],
+    "exr size format": ["--receivers", "desk.obj", "--exr", "map.exr", "--exr-size", "64"],
+    "exr size zero": ["--receivers", "desk.obj", "--exr", "map.exr", "--exr-size", "0x10"],
+    "exr suffix": ["--receivers", "desk.obj", "--exr", "map.png", "--exr-size", "64x32"],
+    "exr size without exr": ["--receivers", "desk.obj", "--exr-size", "64x32"],
+    "output under a file": ["--out", "pts.csv/out.csv"],
+    "json under a file": ["--json", "lamp.obj/s.json"],
+    "output is a folder": ["--out", "dir.obj"],
+    "no folder created on failure": ["--out", "newdir/out.csv", "--flux-lm", "0"],
+    "output overwrites input": ["--out", "pts.csv"],
+    "output twice": ["--json", "out.csv"],
+}
+
+
+def _args(overrides):
+    base = {"--emitter": "lamp.obj", "--flux-lm": "900", "--receivers": "pts.csv", "--out": "out.csv",
+            "--workers": "1"}
+    extra = []
+    i = 0
+    while i < len(overrides):
+        key = overrides[i]
+        val = overrides[i + 1] if i + 1 < len(overrides) and not overrides[i + 1].startswith("--") else None
+        if key in base and val is not None:
+            base[key] = val
+        else:
+            extra += [key] + ([val] if val is not None else [])
+        i += 2 if val is not None else 1
+    return ["irradiance"] + [x for kv in base.items() for x in kv] + extra
+
+
+def assert_refused(proc, folder, before, fragment=None):
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    if fragment:
+        assert fragment in lines[0]
+    assert sorted(os.listdir(folder)) == before  # nothing written, no temporary left
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_is_refused(scene, case):
+    before = sorted(os.listdir(scene))
+    proc = run(*_args(BAD[case]), cwd=scene)
+    assert_refused(proc, scene, before)
+
+
+def test_messages_name_the_problem(scene):
+    before = sorted(os.listdir(scene))
+    cases = [(["--emitter", "inward.obj"], "--flip-normals"), (["--emitter", "none.obj"], "none.obj: file not found"),
+             (["--receivers", "nan.csv"], "nan.csv: line 3"), (["--receivers", "zero.csv"], "zero-length normal"),
+             (["--resolution", "7"], "8..4096"), (["--flux-lm", "0"], "positive"),
+             (["--method", "raytrace"], "invalid choice"), (["--exr", "m.exr", "--exr-size", "4x4"], "UVs"),
+             (["--emitter", "flat.obj"], "non-zero area")]
+    for override, fragment in cases:
+        assert_refused(run(*_args(override), cwd=scene), scene, before, fragment)
+
+
+def test_no_command_and_missing_flux(scene):
+    before = sorted(os.listdir(scene))
+    assert_refused(run(cwd=scene), scene, before, "irradiance or escape")
+    assert_refused(run("irradiance", "--emitter", "lamp.obj", "--receivers", "pts.csv", "--out", "o.csv",
+                       cwd=scene), scene, before, "--flux-lm")
+
+
+def test_escape_bad_input(scene):
+    before = sorted(os.listdir(scene))
+    assert_refused(run("escape", "--emitter", "none.obj", cwd=scene), scene, before, "not found")
+    assert_refused(run("escape", "--emitter", "inward.obj", cwd=scene), scene, before, "--flip-normals")
+    assert_refused(run("escape", "--emitter", "box.obj", "--json", "box.obj/s.json", cwd=scene), scene, before)
+    assert_refused(run("escape", "--emitter", "box.obj", "--resolution", "5000", cwd=scene), scene, before)
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+
+
+@needs_irradiance
+def test_closed_form_rectangle(scene):
+    """E with exitance 1 is the form factor: Modest #10 by superposition, to 1e-9 relative."""
+    proc = run("irradiance", "--emitter", "lamp.obj", "--exitance-w-m2", "1", "--receivers", "pts.csv",
+               "--method", "analytic", "--workers", "1", "--out", "r.csv", "--json", "s.json", cwd=scene)
+    assert proc.returncode == 0, proc.stderr
+    res = read_result(scene / "r.csv")
+    assert np.allclose(res[:, :3], POINTS) and np.allclose(res[:, 3:6], [0, 0, 1])
+    exact = np.array([rect_ff(x, y, -0.2, 0.2, -0.15, 0.15, 0.5) for x, y, _ in POINTS])
+    assert np.allclose(res[:, 6], exact, rtol=1e-9, atol=0)
+    assert res[0, 6] == pytest.approx(4 * fcorner(0.2, 0.15, 0.5), rel=1e-9)
+    doc = json.loads((scene / "s.json").read_text())
+    assert doc["unit"] == "W/m2" and doc["method"] == "analytic" and doc["resolution"] is None
+    assert doc["receivers"] == 5 and doc["emitter_triangles"] == 2
+    assert doc["emitter_area"] == pytest.approx(0.12, rel=1e-12)
+    assert doc["min"] == pytest.approx(exact.min(), rel=1e-9) and doc["max"] == pytest.approx(exact.max(), rel=1e-9)
+    assert doc["mean"] == pytest.approx(exact.mean(), rel=1e-9)
+    assert doc["u0"] == pytest.approx(exact.min() / exact.mean(), rel=1e-9)
+    assert doc["flux_received"] is None  # points have no area
+    for key in ("seconds", "decisions"):
+        assert key in doc
+    assert proc.stdout == ""  # with --json, nothing on stdout
+
+
+@needs_irradiance
+def test_flux_units_and_lengths(scene):
+    """--flux-w F gives F / A times the form factor in W/m2, --flux-lm lux; files in mm give the
+    same numbers as files in metres."""
+    write_square_emitter(scene / "lamp_mm.obj", scale=1000.0)
+    write_points(scene / "pts_mm.csv", scale=1000.0)
+    common = ["--receivers", "pts.csv", "--method", "analytic", "--workers", "1", "--quiet"]
+    p1 = run("irradiance", "--emitter", "lamp.obj", "--flux-w", "6", *common, "--out", "new/sub/w.csv", cwd=scene)
+    p2 = run("irradiance", "--emitter", "lamp.obj", "--flux-lm", "6", *common, "--out", "lm.csv", cwd=scene)
+    p3 = run("irradiance", "--emitter", "lamp_mm.obj", "--flux-w", "6", "--unit", "mm",
+             *[c if c != "pts.csv" else "pts_mm.csv" for c in common], "--out", "mm.csv", cwd=scene)
+    for p in (p1, p2, p3):
+        assert p.returncode == 0, p.stderr
+        assert p.stderr == ""  # --quiet
+    exact = np.array([rect_ff(x, y, -0.2, 0.2, -0.15, 0.15, 0.5) for x, y, _ in POINTS]) * 6 / 0.12
+    e_w, e_lm, e_mm = (read_result(scene / f)[:, 6] for f in ("new/sub/w.csv", "lm.csv", "mm.csv"))
+    assert np.allclose(e_w, exact, rtol=1e-9) and np.array_equal(e_w, e_lm)
+    assert np.allclose(e_mm, e_w, rtol=1e-9)
+    assert np.allclose(read_result(scene / "mm.csv")[:, :3], POINTS, rtol=1e-12, atol=1e-15)
+    assert "illuminance E [lux]" in p2.stdout and "irradiance E [W/m2]" in p1.stdout
+    assert "method: analytic" in p1.stdout
+
+
+@needs_irradiance
+def test_mesh_receivers_json_and_exr(scene):
+    from solver.exr import read_exr
+    from solver.lightmap import uv_at, uv_to_texel
+    proc = run("irradiance", "--emitter", "lamp.obj", "--exitance-w-m2", "1", "--receivers", "desk.obj",
+               "--patch-size", "0.1", "--method", "analytic", "--workers", "1", "--out", "r.csv",
+               "--json", "s.json", "--exr", "map.exr", "--exr-size", "100x60", cwd=scene)
+    assert proc.returncode == 0, proc.stderr
+    patches = make_patches(desk(1.0, 0.6, 0.0, quads=(2, 2)), 0.1)
+    res = read_result(scene / "r.csv")
+    assert len(res) == len(patches)  # rows in patch order
+    assert np.allclose(res[:, :3], patches.centroids, atol=1e-9)
+    assert np.allclose(res[:, 3:6], [0, 0, 1])
+    # the emitter faces down at z = 0.5 over a desk at z = 0 facing up: exact per patch centroid
+    exact = np.array([rect_ff(x, y, -0.2, 0.2, -0.15, 0.15, 0.5) for x, y, _ in patches.centroids])
+    assert np.allclose(res[:, 6], exact, rtol=1e-9)
+    doc = json.loads((scene / "s.json").read_text())
+    assert doc["receivers"] == len(patches)
+    assert doc["flux_received"] == pytest.approx(float((res[:, 6] * patches.areas).sum()), rel=1e-12)
+    assert doc["mean"] == pytest.approx(float((res[:, 6] * patches.areas).sum() / 0.6), rel=1e-12)
+    img, header = read_exr(scene / "map.exr")
+    assert img.shape == (60, 100)
+    rows, cols = uv_to_texel(uv_at(patches.uv), 100, 60)
+    assert np.array_equal(img[rows, cols], res[:, 6].astype(np.float32))
+    assert header["hemilux:unit"] == "W/m2" and header["hemilux:method"] == "analytic"
+    assert header["hemilux:resolution"] == 0  # analytic: no image
+    for key in ("min", "mean", "max", "u0"):
+        assert header[f"hemilux:{key}"] == pytest.approx(doc[key], rel=1e-6)
+    assert not [f for f in os.listdir(scene) if ".tmp" in f]
+
+
+@needs_irradiance
+def test_human_summary_and_flip_normals(scene):
+    proc = run("irradiance", "--emitter", "box.obj", "--flux-lm", "100", "--receivers", "pts.csv",
+               "--method", "analytic", "--workers", "1", "--out", "a.csv", cwd=scene)
+    flipped = run("irradiance", "--emitter", "inward.obj", "--flip-normals", "--flux-lm", "100", "--receivers",
+                  "pts.csv", "--method", "analytic", "--workers", "1", "--out", "b.csv", cwd=scene)
+    assert proc.returncode == 0 and flipped.returncode == 0, (proc.stderr, flipped.stderr)
+    assert np.allclose(read_result(scene / "a.csv")[:, 6], read_result(scene / "b.csv")[:, 6], rtol=1e-12)
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("illuminance E [lux] on 5 points: min ") and "U0" in lines[0]
+    assert lines[-1].startswith("method: analytic")
+    assert "method: analytic" in proc.stderr  # information on stderr without --quiet
+
+
+@needs_irradiance
+def test_cleaned_emitter_is_reported(scene):
+    text = (scene / "lamp.obj").read_text() + "f 1 1 2\n"  # one zero-area triangle
+    (scene / "dirty.obj").write_text(text)
+    proc = run("irradiance", "--emitter", "dirty.obj", "--exitance-w-m2", "1", "--receivers", "pts.csv",
+               "--method", "analytic", "--workers", "1", "--quiet", "--out", "r.csv", cwd=scene)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.startswith("warning: emitter ") and "1 zero-area triangles" in proc.stderr
+    exact = rect_ff(0, 0, -0.2, 0.2, -0.15, 0.15, 0.5)
+    assert read_result(scene / "r.csv")[0, 6] == pytest.approx(exact, rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def small_lamp(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("lamp")
+    write_obj(folder / "spiral.obj", spiral_cfl(segments_around=6, segments_per_turn=10))
+    pts = np.stack(np.meshgrid(np.linspace(-0.3, 0.3, 6), np.linspace(-0.2, 0.2, 5)), -1).reshape(-1, 2)
+    write_points(folder / "grid.csv", np.column_stack([pts, np.full(len(pts), -0.3)]))
+    return folder
+
+
+@needs_irradiance
+def test_workers_give_identical_results(small_lamp):
+    args = ["irradiance", "--emitter", "spiral.obj", "--flux-lm", "900", "--receivers", "grid.csv",
+            "--method", "hemicube", "--resolution", "16", "--quiet"]
+    one = run(*args, "--workers", "1", "--out", "one.csv", "--json", "one.json", cwd=small_lamp)
+    two = run(*args, "--workers", "2", "--out", "two.csv", "--json", "two.json", cwd=small_lamp)
+    assert one.returncode == 0 and two.returncode == 0, (one.stderr, two.stderr)
+    assert (small_lamp / "one.csv").read_text() == (small_lamp / "two.csv").read_text()
+    j1, j2 = (json.loads((small_lamp / f).read_text()) for f in ("one.json", "two.json"))
+    assert j2["workers"] == 2 and j1["workers"] == 1
+    assert j1["method"] == j2["method"] == "hemicube" and j1["resolution"] == j2["resolution"] == 16
+    for key in ("min", "mean", "max", "u0"):
+        assert j1[key] == j2[key]
+    assert j1["decisions"] == j2["decisions"]
+    e = read_result(small_lamp / "one.csv")[:, 6]
+    assert (e > 0).all() and j1["unit"] == "lux"
+
+
+@needs_escape
+def test_escape_of_a_convex_box(scene):
+    """A convex closed surface cannot see itself: escape fraction 1, F_self 0."""
+    proc = run("escape", "--emitter", "box.obj", "--resolution", "32", "--json", "e.json", cwd=scene)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((scene / "e.json").read_text())
+    assert doc["escape_fraction"] == pytest.approx(1.0, abs=1e-9)
+    assert doc["self_form_factor"] == pytest.approx(0.0, abs=1e-9)
+    assert doc["emitter_area"] == pytest.approx(6 * 0.02**2, rel=1e-9)
+    assert {"method", "resolution", "seconds"} <= set(doc)
+    assert math.isclose(doc["escape_fraction"] + doc["self_form_factor"], 1.0, abs_tol=1e-9)
+    assert "escape fraction: 1.0000" in proc.stdout and "F_self: 0.0000" in proc.stdout
