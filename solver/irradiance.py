@@ -216,7 +216,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     method_used, res, decisions = plan(ctx, len(occluders), method, res)
     p = p - ctx.offset
     total = len(p)
-    views_per = 1 if method_used == "analytic" else 5
+    views_per = 5 if method_used in ("hemicube", "paper") else 1
     size = chunk or max(1, min(256, PAIR_BUDGET // (views_per * len(ctx.all_tri_idx))))
     e = np.empty(total)
     ffsum = np.empty(total)

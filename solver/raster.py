@@ -205,16 +205,17 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
             ss = gsel[cls == c_id]
             if len(ss) == 0:
                 continue
-            cx = ix0[ss] + offs_x
-            cy = iy0[ss] + offs_y
-            xc, yc = cx + 0.5, cy + 0.5
-            b1 = al1[ss] * xc + be1[ss] * yc + ga1[ss]
-            b2 = al2[ss] * xc + be2[ss] * yc + ga2[ss]
+            # b at the box's first pixel centre, then steps of al (x) and be (y) across the grid
+            xs0, ys0 = ix0[ss] + 0.5, iy0[ss] + 0.5
+            a1, e1, a2, e2 = al1[ss], be1[ss], al2[ss], be2[ss]
+            b1 = (a1 * xs0 + e1 * ys0 + ga1[ss]) + a1 * offs_x + e1 * offs_y
+            b2 = (a2 * xs0 + e2 * ys0 + ga2[ss]) + a2 * offs_x + e2 * offs_y
             m = (offs_x < bw[ss]) & (offs_y < bh[ss])
             m &= (1.0 - b1 - b2 >= t0[ss]) & (b1 >= t1[ss]) & (b2 >= t2[ss])
             k, j = np.nonzero(m)
             sj = ss[j]
-            parts.append((sj, cx[k, j], cy[k, j], d0[sj] + b1[k, j] * d1[sj] + b2[k, j] * d2[sj]))
+            parts.append((sj, ix0[sj] + offs_x[k, 0], iy0[sj] + offs_y[k, 0],
+                          d0[sj] + b1[k, j] * d1[sj] + b2[k, j] * d2[sj]))
         # larger triangles: every pixel centre of the bounding box
         sl = gsel[cls == len(sides)]
         if len(sl):

@@ -27,6 +27,7 @@ from .analytic import point_triangle_form_factors
 from .raster import Views, rasterize
 
 FOCUS_MIN_DISTANCE = 1.5  # focused view only when the receiver is this many sphere radii away
+CULL = True  # skip triangles facing away (closed lamps) or below the horizon; False only to measure it
 
 
 def _corner_ff(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -141,6 +142,8 @@ def _active_pairs(points, normals, ctx):
     mask = above
     if ctx.closed:
         mask[:, :te] &= front
+    if not CULL:  # measurement switch (bench/): rasterise everything, same answer, more work
+        mask = np.ones_like(mask)
     return mask, front & above[:, :te]
 
 
