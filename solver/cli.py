@@ -178,8 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     common(esc, ESCAPE_METHODS)
     esc.add_argument("--patch-size", type=_positive_float, metavar="METRES",
                      help="cut the emitter into patches no longer than this")
-    esc.add_argument("--max-samples", type=_positive_int, metavar="N",
-                     help="cap on sample points on the lamp")
+    esc.add_argument("--max-samples", type=_nonneg_int, metavar="N", default=1000,
+                     help="receivers on this many lamp patches picked at random with a fixed seed "
+                          "(default 1000; the standard error is printed); 0 uses every patch")
     esc.set_defaults(method="hemicube")
     return parser
 
@@ -554,7 +555,7 @@ def cmd_escape(args, console: Console) -> int:
     t0 = time.perf_counter()
     try:
         result = compute_escape(emitter, method=args.method, resolution=args.resolution,
-                                patch_size_m=args.patch_size, max_samples=args.max_samples,
+                                patch_size_m=args.patch_size, max_samples=args.max_samples or None,
                                 progress=progress)
     finally:
         progress.finish()
@@ -564,6 +565,8 @@ def cmd_escape(args, console: Console) -> int:
     area = getattr(result, "emitter_area_m2", None)
     doc = {"command": "escape", "escape_fraction": float(result.escape_fraction),
            "self_form_factor": float(result.self_form_factor),
+           "standard_error": float(getattr(result, "standard_error", 0.0)),
+           "samples": int(getattr(result, "samples", 0)),
            "emitter_area": None if area is None else float(area),
            "emitter_triangles": int(len(emitter.triangles)), "method": method, "resolution": resolution,
            "seconds": seconds, "solver_seconds": float(getattr(result, "seconds", seconds)),
@@ -571,7 +574,8 @@ def cmd_escape(args, console: Console) -> int:
                       "max_samples": args.max_samples, "flip_normals": args.flip_normals}}
     if args.json:
         _write_outputs({args.json: _text_writer(json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")})
-    print(f"escape fraction: {doc['escape_fraction']:.4f}")
+    se = f" +- {doc['standard_error']:.4f} (sampling, {doc['samples']} patches)" if doc["standard_error"] else ""
+    print(f"escape fraction: {doc['escape_fraction']:.4f}{se}")
     print(f"F_self: {doc['self_form_factor']:.4f}")
     print(f"method: {method}" + (f", resolution {resolution}" if resolution else "") + f", {seconds:.2f} s")
     return 0
