@@ -362,3 +362,28 @@ def test_spiral_self_shadowing_against_brute_force():
         value, err = ref.value, ref.stderr
         assert focused.irradiance[i] == pytest.approx(value, rel=aliasing_tol(0.2 * 128) + 3 * err / value)
         assert analytic.irradiance[i] > 1.3 * value
+
+
+# ---------------------------------------------------------------------------------------------
+# the paper's literal rule and its bias
+# ---------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [32, 128])
+def test_paper_rule_is_the_pixel_ratio(n):
+    """Covered pixels / (N^2 + 4 N^2/2): the unit square at height 1 covers the middle (N/2)^2 top
+    pixels, so the paper gives exactly 1/12 = 0.0833 where the true factor is 0.2395 (-65 %)."""
+    v, t = rotated_square(1.0, [0, 0, 1.0], 0.0)
+    got = F_method("paper", [0, 0, 0], [0, 0, 1], v, t, resolution=n)
+    assert got == pytest.approx(1 / 12, rel=1e-12)
+    assert got / 0.2394564705 - 1 == pytest.approx(-0.652, abs=1e-3)
+
+
+def test_paper_rule_bias_at_the_zenith():
+    """A small lamp at the zenith covers k pixels of weight (2/N)^2 / pi each; the paper counts them
+    as 1 / (3 N^2): the ratio is pi / 12 = 0.2618 times the mean of (1 + x^2 + y^2)^2 over the lamp,
+    which is 1 + 3e-4 for this square of 16 x 16 pixels at N = 1024 (half-width 1/64)."""
+    n = 1024
+    v, t = rotated_square(2 * 16 / n, [0, 0, 1.0], 0.0)
+    p, nn = [0, 0, 0], [0, 0, 1]
+    ratio = F_method("paper", p, nn, v, t, resolution=n) / F_analytic(p, nn, v[t])
+    assert ratio == pytest.approx(np.pi / 12, rel=1e-3)
