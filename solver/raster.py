@@ -108,34 +108,42 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
 
     near_v = np.broadcast_to(np.asarray(near, dtype=np.float64), (len(views),))
     nv = qv.shape[1]
-    vid = pair_view[:, None] * nv + tri_idx[pair_tri]  # (P, 3) flat vertex ids
+    # flat vertex ids of the three corners, one contiguous array per corner
+    base_id = pair_view * nv
+    ti = tri_idx[pair_tri]
+    v0, v1, v2 = base_id + ti[:, 0], base_id + ti[:, 1], base_id + ti[:, 2]
     near_p = near_v[pair_view]
-    w3 = qv[..., 2].ravel()[vid]
-    front = np.minimum(np.minimum(w3[:, 0], w3[:, 1]), w3[:, 2]) >= near_p
+    wflat = qv[..., 2].ravel()
+    w0, w1, w2 = wflat[v0], wflat[v1], wflat[v2]
+    front = np.minimum(np.minimum(w0, w1), w2) >= near_p
     # pairs wholly beyond the near plane: project each vertex once per view, then gather
-    full = np.nonzero(front)[0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        iwv = 1.0 / qv[..., 2]
-        pxv = ((qv[..., 0] * iwv - views.x0[:, None]) * (1.0 / views.dx)[:, None]).ravel()
-        pyv = ((qv[..., 1] * iwv - views.y0[:, None]) * (1.0 / views.dy)[:, None]).ravel()
-    vf = vid[full]
-    px, py, iw, src = pxv[vf], pyv[vf], iwv.ravel()[vf], full
-    if len(full) < npairs:  # pairs crossing the near plane: clip in 3-D first (hemicube faces)
-        part = np.nonzero(~front & (w3.max(1) >= near_p))[0]
+        iwv = (1.0 / qv[..., 2]).ravel()
+        pxv = ((qv[..., 0] * iwv.reshape(qv.shape[:2]) - views.x0[:, None]) * (1.0 / views.dx)[:, None]).ravel()
+        pyv = ((qv[..., 1] * iwv.reshape(qv.shape[:2]) - views.y0[:, None]) * (1.0 / views.dy)[:, None]).ravel()
+    if front.all():
+        src = np.arange(npairs)
+    else:
+        src = np.nonzero(front)[0]
+        v0, v1, v2 = v0[src], v1[src], v2[src]
+    X0, X1, X2 = pxv[v0], pxv[v1], pxv[v2]
+    Y0, Y1, Y2 = pyv[v0], pyv[v1], pyv[v2]
+    I0, I1, I2 = iwv[v0], iwv[v1], iwv[v2]
+    if len(src) < npairs:  # pairs crossing the near plane: clip in 3-D first (hemicube faces)
+        part = np.nonzero(~front & (np.maximum(np.maximum(w0, w1), w2) >= near_p))[0]
         if len(part):
-            q = qv.reshape(-1, 3)[vid[part]]  # (Pp, 3, 3)
+            q = qv.reshape(-1, 3)[np.stack([base_id[part] + ti[part, k] for k in range(3)], 1)]  # (Pp, 3, 3)
             qc, sp = clip_near(q, near_p[part])
             pvc = pair_view[part[sp]]
             iwc = 1.0 / qc[..., 2]
             pxc = (qc[..., 0] * iwc - views.x0[pvc][:, None]) * (1.0 / views.dx[pvc])[:, None]
             pyc = (qc[..., 1] * iwc - views.y0[pvc][:, None]) * (1.0 / views.dy[pvc])[:, None]
-            px, py, iw = np.concatenate([px, pxc]), np.concatenate([py, pyc]), np.concatenate([iw, iwc])
-            src = np.concatenate([full, part[sp]])
+            X0, X1, X2 = (np.concatenate([a_, b_]) for a_, b_ in zip((X0, X1, X2), pxc.T))
+            Y0, Y1, Y2 = (np.concatenate([a_, b_]) for a_, b_ in zip((Y0, Y1, Y2), pyc.T))
+            I0, I1, I2 = (np.concatenate([a_, b_]) for a_, b_ in zip((I0, I1, I2), iwc.T))
+            src = np.concatenate([src, part[sp]])
     pv = pair_view[src]
     nxv, nyv = views.nx[pv], views.ny[pv]
-    # columns (contiguous per corner): reductions over a length-3 axis are slow in numpy
-    X0, X1, X2 = px.T.copy()
-    Y0, Y1, Y2 = py.T.copy()
     with np.errstate(invalid="ignore"):
         ix0 = np.clip(np.ceil(np.minimum(np.minimum(X0, X1), X2) - 0.5), 0, nxv).astype(np.int64)
         ix1 = np.clip(np.floor(np.maximum(np.maximum(X0, X1), X2) - 0.5), -1, nxv - 1).astype(np.int64)
@@ -144,10 +152,12 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     bw = ix1 - ix0 + 1
     bh = iy1 - iy0 + 1
     # only triangles whose bounding box holds some pixel centre go on
-    live = np.nonzero((bw > 0) & (bh > 0))[0]
-    X0, X1, X2, Y0, Y1, Y2 = X0[live], X1[live], X2[live], Y0[live], Y1[live], Y2[live]
-    iw = iw[live]
-    src, pv, ix0, iy0, bw, bh = src[live], pv[live], ix0[live], iy0[live], bw[live], bh[live]
+    live = (bw > 0) & (bh > 0)
+    if not live.all():
+        live = np.nonzero(live)[0]
+        X0, X1, X2, Y0, Y1, Y2 = X0[live], X1[live], X2[live], Y0[live], Y1[live], Y2[live]
+        I0, I1, I2 = I0[live], I1[live], I2[live]
+        src, pv, ix0, iy0, bw, bh = src[live], pv[live], ix0[live], iy0[live], bw[live], bh[live]
     # barycentric coordinates as affine functions of the pixel position: b_k = al*x + be*y + ga
     ex1, ey1 = X1 - X0, Y1 - Y0
     ex2, ey2 = X2 - X0, Y2 - Y0
@@ -159,8 +169,8 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     al1, be1 = ey2 * inv, -ex2 * inv
     al2, be2 = -ey1 * inv, ex1 * inv
     ga1, ga2 = -(al1 * X0 + be1 * Y0), -(al2 * X0 + be2 * Y0)
-    d0 = iw[:, 0]
-    d1, d2 = iw[:, 1] - d0, iw[:, 2] - d0  # depth 1/w = d0 + d1 b1 + d2 b2
+    d0 = I0
+    d1, d2 = I1 - I0, I2 - I0  # depth 1/w = d0 + d1 b1 + d2 b2
     # top-left fill rule: a pixel centre exactly on an edge belongs to the triangle for which that
     # edge, run counter-clockwise, points up (or left when horizontal); two triangles sharing the
     # edge run it in opposite directions, so exactly one of them owns such a pixel. Written as a
@@ -178,8 +188,7 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     box = np.maximum(bw, bh)
     sides = (2, 3, 4, 6, 8)
     size_class = np.searchsorted(np.array(sides), box)  # len(sides): expanded pixel by pixel
-    # per-pair table for the large triangles, gathered once per candidate pixel
-    tab = np.stack([al1, be1, ga1, al2, be2, ga2, d0, d1, d2, t0, t1, t2])
+    tab = None  # per-pair table for the large triangles, gathered once per candidate pixel
 
     pix_per_view = views.nx * views.ny
     view_off = np.concatenate([[0], np.cumsum(pix_per_view)])
@@ -228,6 +237,8 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
             ix = ix0[s_] + ix_l
             iy = iy0[s_] + iy_l
             xc, yc = ix + 0.5, iy + 0.5
+            if tab is None:
+                tab = np.stack([al1, be1, ga1, al2, be2, ga2, d0, d1, d2, t0, t1, t2])
             g = np.take(tab, s_, axis=1)
             b1 = g[0] * xc + g[1] * yc + g[2]
             b2 = g[3] * xc + g[4] * yc + g[5]
