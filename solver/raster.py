@@ -158,31 +158,31 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
         X0, X1, X2, Y0, Y1, Y2 = X0[live], X1[live], X2[live], Y0[live], Y1[live], Y2[live]
         I0, I1, I2 = I0[live], I1[live], I2[live]
         src, pv, ix0, iy0, bw, bh = src[live], pv[live], ix0[live], iy0[live], bw[live], bh[live]
-    # barycentric coordinates as affine functions of the pixel position: b_k = al*x + be*y + ga
-    ex1, ey1 = X1 - X0, Y1 - Y0
-    ex2, ey2 = X2 - X0, Y2 - Y0
-    area2 = ex1 * ey2 - ex2 * ey1
-    ok = (np.abs(area2) > 1e-12 * (np.abs(ex1 * ey2) + np.abs(ex2 * ey1)) + 1e-300) & np.isfinite(area2)
-    counts = np.where(ok, bw * bh, 0)
-    inv = np.where(ok, 1.0 / np.where(ok, area2, 1.0), 0.0)
-    # b1 = ((x - x0) ey2 - (y - y0) ex2) / area2 ; b2 = ((y - y0) ex1 - (x - x0) ey1) / area2
-    al1, be1 = ey2 * inv, -ex2 * inv
-    al2, be2 = -ey1 * inv, ex1 * inv
-    ga1, ga2 = -(al1 * X0 + be1 * Y0), -(al2 * X0 + be2 * Y0)
-    d0 = I0
-    d1, d2 = I1 - I0, I2 - I0  # depth 1/w = d0 + d1 b1 + d2 b2
-    # top-left fill rule: a pixel centre exactly on an edge belongs to the triangle for which that
-    # edge, run counter-clockwise, points up (or left when horizontal); two triangles sharing the
-    # edge run it in opposite directions, so exactly one of them owns such a pixel. Written as a
-    # threshold: b >= 0 on an owned edge, b >= the smallest positive double (b > 0) on the others.
-    sgn = np.sign(area2)
+    # Watertight edge functions (the usual rule of hardware rasterisers): each edge's function
+    # E(x, y) = A x + B y + C is computed from its two endpoints taken in a canonical order
+    # (lexicographic on the projected coordinates), so the two triangles that share an edge evaluate
+    # bit-identical values of opposite sign and no pixel centre falls through the crack between
+    # them. F_k = m_k E_k is positive inside the triangle (m_k = +-1 folds the winding in); a pixel
+    # centre exactly on an edge (F_k = 0) belongs to the triangle with m_k > 0: exactly one of the
+    # two. Barycentrics b_k = F_k / |2 area|; depth 1/w = sum_k b_k / w_k.
     xs, ys = (X0, X1, X2), (Y0, Y1, Y2)
-    thr = []
+    area2 = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
+    scale = np.abs((X1 - X0) * (Y2 - Y0)) + np.abs((X2 - X0) * (Y1 - Y0))
+    ok = (np.abs(area2) > 1e-12 * scale + 1e-300) & np.isfinite(area2)
+    counts = np.where(ok, bw * bh, 0)
+    orient = np.where(area2 > 0, 1.0, -1.0)
+    inv_abs = np.where(ok, 1.0 / np.where(ok, np.abs(area2), 1.0), 0.0)
+    coef = []  # per edge k (opposite corner k): A_k, B_k, C_k, threshold_k, depth weight q_k
     for k in range(3):
-        ddx = sgn * (xs[(k + 2) % 3] - xs[(k + 1) % 3])
-        ddy = sgn * (ys[(k + 2) % 3] - ys[(k + 1) % 3])
-        thr.append(np.where((ddy > 0) | ((ddy == 0) & (ddx < 0)), 0.0, 5e-324))
-    t0, t1, t2 = thr
+        xa, ya, xb, yb = xs[(k + 1) % 3], ys[(k + 1) % 3], xs[(k + 2) % 3], ys[(k + 2) % 3]
+        swap = (xa > xb) | ((xa == xb) & (ya > yb))
+        ax_, ay_ = np.where(swap, xb, xa), np.where(swap, yb, ya)
+        bx_, by_ = np.where(swap, xa, xb), np.where(swap, ya, yb)
+        A, B = ay_ - by_, bx_ - ax_
+        C = -(A * ax_ + B * ay_)
+        m = np.where(swap, -orient, orient)
+        coef += [m * A, m * B, m * C, np.where(m > 0, 0.0, 5e-324), (I0, I1, I2)[k] * inv_abs]
+    EA0, EB0, EC0, T0, Q0, EA1, EB1, EC1, T1, Q1, EA2, EB2, EC2, T2, Q2 = coef
     # bounding-box classes: boxes up to 2x2, 3x3, ... 8x8 pixels are tested on a fixed grid of
     # candidates by broadcasting (no per-pixel gathers); larger boxes are expanded pixel by pixel
     box = np.maximum(bw, bh)
@@ -214,17 +214,17 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
             ss = gsel[cls == c_id]
             if len(ss) == 0:
                 continue
-            # b at the box's first pixel centre, then steps of al (x) and be (y) across the grid
-            xs0, ys0 = ix0[ss] + 0.5, iy0[ss] + 0.5
-            a1, e1, a2, e2 = al1[ss], be1[ss], al2[ss], be2[ss]
-            b1 = (a1 * xs0 + e1 * ys0 + ga1[ss]) + a1 * offs_x + e1 * offs_y
-            b2 = (a2 * xs0 + e2 * ys0 + ga2[ss]) + a2 * offs_x + e2 * offs_y
+            xc = (ix0[ss] + offs_x) + 0.5  # exact: integers and halves
+            yc = (iy0[ss] + offs_y) + 0.5
+            f0 = EA0[ss] * xc + EB0[ss] * yc + EC0[ss]
+            f1 = EA1[ss] * xc + EB1[ss] * yc + EC1[ss]
+            f2 = EA2[ss] * xc + EB2[ss] * yc + EC2[ss]
             m = (offs_x < bw[ss]) & (offs_y < bh[ss])
-            m &= (1.0 - b1 - b2 >= t0[ss]) & (b1 >= t1[ss]) & (b2 >= t2[ss])
+            m &= (f0 >= T0[ss]) & (f1 >= T1[ss]) & (f2 >= T2[ss])
             k, j = np.nonzero(m)
             sj = ss[j]
             parts.append((sj, ix0[sj] + offs_x[k, 0], iy0[sj] + offs_y[k, 0],
-                          d0[sj] + b1[k, j] * d1[sj] + b2[k, j] * d2[sj]))
+                          f0[k, j] * Q0[sj] + f1[k, j] * Q1[sj] + f2[k, j] * Q2[sj]))
         # larger triangles: every pixel centre of the bounding box
         sl = gsel[cls == len(sides)]
         if len(sl):
@@ -238,12 +238,13 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
             iy = iy0[s_] + iy_l
             xc, yc = ix + 0.5, iy + 0.5
             if tab is None:
-                tab = np.stack([al1, be1, ga1, al2, be2, ga2, d0, d1, d2, t0, t1, t2])
+                tab = np.stack(coef)
             g = np.take(tab, s_, axis=1)
-            b1 = g[0] * xc + g[1] * yc + g[2]
-            b2 = g[3] * xc + g[4] * yc + g[5]
-            depth = g[6] + b1 * g[7] + b2 * g[8]
-            inside = (1.0 - b1 - b2 >= g[9]) & (b1 >= g[10]) & (b2 >= g[11])
+            f0 = g[0] * xc + g[1] * yc + g[2]
+            f1 = g[5] * xc + g[6] * yc + g[7]
+            f2 = g[10] * xc + g[11] * yc + g[12]
+            inside = (f0 >= g[3]) & (f1 >= g[8]) & (f2 >= g[13])
+            depth = f0 * g[4] + f1 * g[9] + f2 * g[14]
             parts.append((s_[inside], ix[inside], iy[inside], depth[inside]))
         if not parts:
             continue
