@@ -57,6 +57,8 @@ class SceneContext:
     all_tri_idx: np.ndarray  # (T_all, 3) emitter triangles first, then occluder triangles
     n_emit_vertices: int
     n_emit: int
+    all_planes: np.ndarray  # (T_all, 4) unit normal and offset n . corner0 of every triangle
+    all_spheres: np.ndarray  # (T_all, 4) centroid and circumradius-bound of every triangle
     closed: bool
     convex: bool  # flat, or closed and convex: it cannot shadow itself
     centre: np.ndarray
@@ -95,6 +97,9 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         all_v.append(o.vertices - centre_w)
         all_t.append(o.triangles + nv)
         nv += len(o.vertices)
+    all_corners = np.concatenate(all_v)[np.concatenate(all_t)]
+    cen, nrm_all, _ = triangle_geometry(all_corners)
+    rad = np.sqrt(((all_corners - cen[:, None, :]) ** 2).sum(-1).max(1))
     closed = is_closed(emitter)
     # no part can hide another from any outside point: a closed convex surface, or a flat one
     flat = bool((normals @ normals[0] > 1 - 1e-12).all()) and bool(
@@ -105,7 +110,9 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         emit_offset=np.einsum("ti,ti->t", normals, corners[:, 0]),
         all_vertices=np.concatenate(all_v), all_tri_idx=np.concatenate(all_t), n_emit_vertices=len(verts),
         n_emit=len(corners), closed=closed, convex=convex, centre=np.zeros(3), radius=radius,
-        near=1e-6 * radius)
+        near=1e-6 * radius,
+        all_planes=np.column_stack([nrm_all, np.einsum("ti,ti->t", nrm_all, all_corners[:, 0])]),
+        all_spheres=np.column_stack([cen, rad]))
 
 
 def _check_receivers(points, normals):

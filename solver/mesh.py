@@ -45,24 +45,27 @@ class CleanReport:
     nonfinite_triangles: int = 0
     degenerate_triangles: int = 0
     unreferenced_vertices: int = 0
+    duplicate_triangles: int = 0
 
     @property
     def changed(self) -> bool:
-        return bool(self.nonfinite_triangles or self.degenerate_triangles or self.unreferenced_vertices)
+        return bool(self.nonfinite_triangles or self.degenerate_triangles or self.unreferenced_vertices
+                    or self.duplicate_triangles)
 
     def __str__(self) -> str:
         if not self.changed:
             return "mesh clean"
         return (f"removed {self.nonfinite_triangles} triangles with NaN/inf coordinates, "
                 f"{self.degenerate_triangles} zero-area triangles, "
+                f"{self.duplicate_triangles} duplicate triangles, "
                 f"{self.unreferenced_vertices} unreferenced vertices")
 
 
 def mesh_from_arrays(vertices, triangles, uv=None, name: str = "mesh") -> tuple[Mesh, CleanReport]:
     """Validate and clean a triangle mesh.
 
-    Triangles with a non-finite corner or zero area are dropped, unreferenced vertices removed,
-    and the counts returned in a CleanReport. Raises SolverError for arrays of the wrong shape,
+    Triangles with a non-finite corner or zero area, and repeated copies of a triangle, are dropped,
+    unreferenced vertices removed, and the counts returned in a CleanReport. Raises SolverError for arrays of the wrong shape,
     out-of-range indices, or a mesh with no usable triangle left.
     """
     v = np.asarray(vertices, dtype=np.float64)
@@ -95,6 +98,19 @@ def mesh_from_arrays(vertices, triangles, uv=None, name: str = "mesh") -> tuple[
         uvc = uvc[good]
     if len(t) == 0:
         raise SolverError(f"{name}: no triangle with non-zero area and finite coordinates")
+    # a triangle given twice (same corners, same winding) would emit twice: keep the first copy.
+    # Back-to-back pairs (opposite winding) are two surfaces and stay.
+    _, weld = np.unique(v, axis=0, return_inverse=True)
+    wt = weld.reshape(-1)[t]
+    first = np.argmin(wt, axis=1)
+    canon = np.take_along_axis(wt, (first[:, None] + np.arange(3)[None, :]) % 3, axis=1)
+    _, keep = np.unique(canon, axis=0, return_index=True)
+    n_dup = len(t) - len(keep)
+    if n_dup:
+        keep = np.sort(keep)
+        t = t[keep]
+        if uvc is not None:
+            uvc = uvc[keep]
     used = np.zeros(len(v), dtype=bool)
     used[t.ravel()] = True
     n_unref = int((~used).sum())
@@ -102,7 +118,7 @@ def mesh_from_arrays(vertices, triangles, uv=None, name: str = "mesh") -> tuple[
         remap = np.cumsum(used) - 1
         v = v[used]
         t = remap[t]
-    report = CleanReport(n_nonfinite, n_degenerate, n_unref)
+    report = CleanReport(n_nonfinite, n_degenerate, n_unref, n_dup)
     return Mesh(np.ascontiguousarray(v), np.ascontiguousarray(t), uvc, name), report
 
 

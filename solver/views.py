@@ -67,6 +67,18 @@ def hemicube_tables(n: int) -> tuple[np.ndarray, np.ndarray]:
     return _TABLES[n]
 
 
+_FLAT: dict[int, np.ndarray] = {}
+
+
+def hemicube_flat(n: int) -> np.ndarray:
+    """The top and side tables one after the other, flat (cached: at n = 4096 it is 200 MB)."""
+    if n not in _FLAT:
+        top, side = hemicube_tables(n)
+        _FLAT.clear()
+        _FLAT[n] = np.concatenate([top.ravel(), side.ravel()])
+    return _FLAT[n]
+
+
 def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit tangents t1, t2 per normal with t1 x t2 = n (Frisvad 2012's branch-free frame is
     not needed here: pick the world axis least aligned with n)."""
@@ -76,22 +88,36 @@ def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, np.cross(normals, t1)
 
 
-def hemicube_views(points: np.ndarray, normals: np.ndarray, n: int) -> tuple[Views, np.ndarray]:
-    """Five views per receiver: top, then sides +t1, -t1, +t2, -t2. Returns views and, per view,
-    0 for a top face and 1 for a side face."""
+BAND_PIXELS = 1 << 20  # a hemicube face larger than this is rasterised in bands of rows
+
+
+def hemicube_views(points: np.ndarray, normals: np.ndarray, n: int):
+    """Views of the five faces per receiver: top, then sides +t1, -t1, +t2, -t2; a face of more
+    than BAND_PIXELS pixels is cut into bands of rows, each its own view (its own z-buffer), so
+    memory stays bounded up to n = 4096. Returns the views, per view 0 (top) or 1 (side), per view
+    its first row in the face, and the number of views per receiver."""
     r = len(points)
     t1, t2 = tangent_frames(normals)
-    top = np.stack([t1, t2, normals], 1)
-    sides = [np.stack([t2, normals, t1], 1), np.stack([t2, normals, -t1], 1),
+    faces = [np.stack([t1, t2, normals], 1), np.stack([t2, normals, t1], 1), np.stack([t2, normals, -t1], 1),
              np.stack([t1, normals, t2], 1), np.stack([t1, normals, -t2], 1)]
-    basis = np.stack([top] + sides, 1).reshape(5 * r, 3, 3)  # receiver-major order
-    kind = np.tile(np.array([0, 1, 1, 1, 1]), r)
-    views = Views(origin=np.repeat(points, 5, axis=0), basis=basis,
-                  x0=np.full(5 * r, -1.0), y0=np.where(kind == 0, -1.0, 0.0),
-                  dx=np.full(5 * r, 2.0 / n), dy=np.full(5 * r, 2.0 / n),
-                  nx=np.full(5 * r, n, dtype=np.int64),
-                  ny=np.where(kind == 0, n, n // 2).astype(np.int64))
-    return views, kind
+    rows = max(1, BAND_PIXELS // n)
+    basis, kind, row0, nrows = [], [], [], []
+    for f, b in enumerate(faces):
+        face_rows = n if f == 0 else n // 2
+        for start in range(0, face_rows, rows):
+            basis.append(b)
+            kind.append(0 if f == 0 else 1)
+            row0.append(start)
+            nrows.append(min(rows, face_rows - start))
+    per = len(kind)
+    kind, row0, nrows = (np.tile(np.array(x, dtype=np.int64), r) for x in (kind, row0, nrows))
+    views = Views(origin=np.repeat(points, per, axis=0),
+                  basis=np.stack(basis, 1).reshape(per * r, 3, 3),  # receiver-major order
+                  x0=np.full(per * r, -1.0),
+                  y0=np.where(kind == 0, -1.0, 0.0) + row0 * (2.0 / n),
+                  dx=np.full(per * r, 2.0 / n), dy=np.full(per * r, 2.0 / n),
+                  nx=np.full(per * r, n, dtype=np.int64), ny=nrows)
+    return views, kind, row0, per
 
 
 def view_vertices(views: Views, vertices: np.ndarray) -> np.ndarray:
@@ -147,6 +173,18 @@ def _active_pairs(points, normals, ctx):
     return mask, front & above[:, :te]
 
 
+def hemicube_near(points: np.ndarray, ctx) -> np.ndarray:
+    """Near-plane distance per receiver: 1e-6 lamp radii, or half a lower bound of the distance to
+    the nearest triangle when the receiver is closer than that (down to 1e-12 radii), so that a
+    receiver almost touching the lamp does not clip away the surface in front of it. The bound per
+    triangle is the larger of its plane's distance and the distance to its bounding sphere."""
+    pl, sp = ctx.all_planes, ctx.all_spheres
+    plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
+    ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
+    lower = np.maximum(plane, ball).min(axis=1)
+    return np.clip(0.5 * lower, 1e-12 * ctx.radius, ctx.near)
+
+
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
                            view: str) -> np.ndarray:
     """Form factors (R, T_emit) by rasterisation; view 'hemicube' or 'focused'."""
@@ -154,12 +192,10 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
     te = ctx.n_emit
     mask, front = _active_pairs(points, normals, ctx)
     if view == "hemicube":
-        views, kind = hemicube_views(points, normals, n)
+        views, kind, row0, per = hemicube_views(points, normals, n)
         qv = view_vertices(views, ctx.all_vertices)
-        per = 5
-        top, side = hemicube_tables(n)
-        flat = np.concatenate([top.ravel(), side.ravel()])
-        base = np.where(kind == 0, 0, top.size)
+        flat = hemicube_flat(n)
+        base = np.where(kind == 0, 0, n * n) + row0 * n
 
         if method == "paper":
             def weight_fn(v, ix, iy):
@@ -167,7 +203,7 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
         else:
             def weight_fn(v, ix, iy):
                 return flat[base[v] + iy * n + ix]
-        near = ctx.near
+        near = np.repeat(hemicube_near(points, ctx), per)
     else:
         views, qv, a = focused_views(points, normals, ctx.centre, ctx.all_vertices,
                                      ctx.n_emit_vertices, n)
