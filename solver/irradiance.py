@@ -229,9 +229,15 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     ffsum = np.empty(total)
     patch_sum = np.zeros(ctx.n_emit)
     matrix = np.empty((total, ctx.n_emit)) if keep_matrix else None
-    counts = {"focused": 0, "hemicube": 0}
+    counts = {"focused": 0, "hemicube": 0, "clamped": 0}
     for s in range(0, total, size):
         ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts)
+        # a point sees at most its whole hemisphere: a sum above 1 can only come from a receiver
+        # within rounding of a surface (hybrid, analytic); scale it back and say so
+        over = ff.sum(1) > 1.0 + 1e-9
+        if over.any():
+            ff[over] /= ff[over].sum(1, keepdims=True)
+            counts["clamped"] += int(over.sum())
         contrib = ff * m[None, :]
         e[s:s + size] = contrib.sum(1)
         ffsum[s:s + size] = ff.sum(1)
@@ -244,6 +250,8 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
         decisions["hemicube_receivers"] = counts["hemicube"]
         if counts["hemicube"]:
             decisions["hemicube_resolution"] = fallback_resolution(res)
+    if counts["clamped"]:
+        decisions["clamped_receivers"] = counts["clamped"]  # form factor sum > 1 scaled back to 1
     decisions["emitter_closed"] = ctx.closed
     decisions["emitter_convex"] = ctx.convex
     return IrradianceResult(
