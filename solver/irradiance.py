@@ -14,7 +14,7 @@ import numpy as np
 
 from .analytic import point_triangle_form_factors
 from .errors import Cancelled, SolverError
-from .mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geometry
+from .mesh import Mesh, bounding_sphere, is_closed, make_patches, orientation, triangle_geometry
 from .views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
@@ -219,6 +219,9 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     res = _check_method(method, resolution)
     p, n = _check_receivers(points, normals)
     ctx = build_context(emitter, occluders, emitter_patch_size_m)
+    if ctx.closed and orientation(emitter) == "inward":
+        raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
+                          "itself); flip its faces")
     m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
     method_used, res, decisions = plan(ctx, len(occluders), method, res)
     p = p - ctx.offset
@@ -232,10 +235,11 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     counts = {"focused": 0, "hemicube": 0, "clamped": 0}
     for s in range(0, total, size):
         ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts)
-        # a point sees at most its whole hemisphere: a sum above 1 can only come from a receiver
-        # within rounding of a surface (hybrid, analytic); scale it back and say so
-        over = ff.sum(1) > 1.0 + 1e-9
-        if over.any():
+        # a point sees at most its whole hemisphere: hybrid (analytic factors times visibility)
+        # can exceed 1 only for a receiver within rounding of a surface; scale it back and say so.
+        # (analytic ignores occlusion by definition and may exceed 1 inside a self-shadowing lamp.)
+        over = ff.sum(1) > 1.0 + 1e-9 if method_used == "hybrid" else None
+        if over is not None and over.any():
             ff[over] /= ff[over].sum(1, keepdims=True)
             counts["clamped"] += int(over.sum())
         contrib = ff * m[None, :]

@@ -176,14 +176,14 @@ def _active_pairs(points, normals, ctx):
 def hemicube_near(points: np.ndarray, ctx) -> np.ndarray:
     """Near-plane distance per receiver: 1e-6 lamp radii, or half a lower bound of the distance to
     the nearest triangle when the receiver is closer than that, so that a
-    receiver almost touching the lamp does not clip away the surface in front of it (down to 1e-15
-    radii, where coordinates themselves are at their last bits). The bound per
+    receiver almost touching the lamp does not clip away the surface in front of it (down to 1e-30
+    radii: closer is "on the surface", where every method gives the edge-on answer). The bound per
     triangle is the larger of its plane's distance and the distance to its bounding sphere."""
     pl, sp = ctx.all_planes, ctx.all_spheres
     plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
     ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
     lower = np.maximum(plane, ball).min(axis=1)
-    return np.clip(0.5 * lower, 1e-15 * ctx.radius, ctx.near)
+    return np.clip(0.5 * lower, 1e-30 * ctx.radius, ctx.near)
 
 
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
