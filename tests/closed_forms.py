@@ -965,3 +965,19 @@ def pair_concentric_cylinders(r1, r2, h, segments=128, length_segments=8, scale=
     return Pair(*m1, *m2, float(concentric_cylinders_inner_to_outer(r1, r2, h)),
                 float(concentric_cylinders_outer_to_inner(r1, r2, h)),
                 float(concentric_cylinders_outer_to_itself(r1, r2, h)), "concentric cylinders")
+
+
+def visible_tube_arc(h, l0, l1, r, m):
+    """The part of a tube (axis z, radius r) visible from (h, 0, 0) as m facets between the tangent
+    generators (exact silhouette: the polygon error is regular in 1/m^2, Richardson removes it)."""
+    th = np.arccos(r / h)
+    t = np.linspace(-th, th, m + 1)
+    ring = np.stack([r * np.cos(t), r * np.sin(t)], 1)
+    a0, a1 = ring[:-1], ring[1:]
+    p00, p10 = np.column_stack([a0, np.full(m, l0)]), np.column_stack([a1, np.full(m, l0)])
+    p01, p11 = np.column_stack([a0, np.full(m, l1)]), np.column_stack([a1, np.full(m, l1)])
+    tris = np.concatenate([np.stack([p00, p10, p11], 1), np.stack([p00, p11, p01], 1)])
+    nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    flip = np.einsum("ij,ij->i", nrm, tris.mean(1) * [1, 1, 0]) < 0
+    tris[flip] = tris[flip][:, ::-1]
+    return tris

@@ -279,22 +279,6 @@ def test_receiver_just_beyond_the_near_plane():
         check("just beyond the near plane", f"{method} {n}", got - exact, row0(hemicube_res(method, n)))
 
 
-def visible_tube_arc(h, l0, l1, r, m):
-    """The part of a tube (axis z, radius r) visible from (h, 0, 0) as m facets between the tangent
-    generators (exact silhouette: the polygon error is regular in 1/m^2, Richardson removes it)."""
-    th = np.arccos(r / h)
-    t = np.linspace(-th, th, m + 1)
-    ring = np.stack([r * np.cos(t), r * np.sin(t)], 1)
-    a0, a1 = ring[:-1], ring[1:]
-    p00, p10 = np.column_stack([a0, np.full(m, l0)]), np.column_stack([a1, np.full(m, l0)])
-    p01, p11 = np.column_stack([a0, np.full(m, l1)]), np.column_stack([a1, np.full(m, l1)])
-    tris = np.concatenate([np.stack([p00, p10, p11], 1), np.stack([p00, p11, p01], 1)])
-    nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    flip = np.einsum("ij,ij->i", nrm, tris.mean(1) * [1, 1, 0]) < 0
-    tris[flip] = tris[flip][:, ::-1]
-    return tris
-
-
 @pytest.mark.parametrize("d_rel", [1e-6, 1e-4, 1e-2])
 def test_near_tube_closed_form(d_rel):
     """Element facing the middle of a tube (r = 1, l = 10, lamp size 2r) from d_rel lamp sizes off its
@@ -305,7 +289,7 @@ def test_near_tube_closed_form(d_rel):
     p, n = np.array([[h, 0, 0.0]]), np.array([[-1.0, 0, 0]])
 
     def f(m):
-        return point_triangle_form_factors(p, n, visible_tube_arc(h, -l / 2, l / 2, r, m)).sum()
+        return point_triangle_form_factors(p, n, cf.visible_tube_arc(h, -l / 2, l / 2, r, m)).sum()
 
     got = (4 * f(1024) - f(512)) / 3
     assert np.isfinite(got)

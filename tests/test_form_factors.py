@@ -149,31 +149,12 @@ def test_sphere_via_silhouette(H, L, F):
     assert got == pytest.approx(F, abs=TABLE, rel=1e-6)  # the table prints 7-10 digits
 
 
-def visible_tube_arc(h, l0, l1, r, m):
-    """The part of a tube (axis z, radius r) visible from (h, 0, 0): the arc between the tangent
-    generators as m inscribed facets, front side out; exact silhouette, so the polygon error is
-    regular in 1/m^2."""
-    th = np.arccos(r / h)
-    t = np.linspace(-th, th, m + 1)
-    ring = np.stack([r * np.cos(t), r * np.sin(t)], 1)
-    a0, a1 = ring[:-1], ring[1:]
-    z0, z1 = np.full(m, l0), np.full(m, l1)
-    p00 = np.column_stack([a0, z0]); p10 = np.column_stack([a1, z0])
-    p01 = np.column_stack([a0, z1]); p11 = np.column_stack([a1, z1])
-    tris = np.concatenate([np.stack([p00, p10, p11], 1), np.stack([p00, p11, p01], 1)])
-    nrm = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    out = tris.mean(1) * [1, 1, 0]
-    flip = np.einsum("ij,ij->i", nrm, out) < 0
-    tris[flip] = tris[flip][:, ::-1]
-    return tris
-
-
 @pytest.mark.parametrize("h,l,F", [(2, 1, 0.1946823495), (2, 2, 0.2361174307), (2, 4, 0.2477420814),
                                    (1.5, 2, 0.3296819878), (5, 10, 0.0974354508), (3, 0.5, 0.0477240404)])
 def test_tube_end_plane(h, l, F):
     """Modest #15: element in the plane of one end of a tube, normal toward the axis."""
     p, n = np.array([h, 0, 0.0]), np.array([-1.0, 0, 0])
-    got = richardson(lambda m: F_analytic(p, n, visible_tube_arc(h, 0.0, l, 1.0, m)), m=512)
+    got = richardson(lambda m: F_analytic(p, n, cf.visible_tube_arc(h, 0.0, l, 1.0, m)), m=512)
     assert got == pytest.approx(cf.element_to_cylinder_end_plane(h, l, 1.0), rel=REL)
     assert got == pytest.approx(F, abs=TABLE)
 
@@ -181,7 +162,7 @@ def test_tube_end_plane(h, l, F):
 def test_tube_middle_cfl():
     """The CFL tube of view_factors.md 1.9: d = 12 mm, l = 100 mm, facing its middle from 0.25 m."""
     p, n = np.array([0.25, 0, 0.0]), np.array([-1.0, 0, 0])
-    got = richardson(lambda m: F_analytic(p, n, visible_tube_arc(0.25, -0.05, 0.05, 0.006, m)), m=512)
+    got = richardson(lambda m: F_analytic(p, n, cf.visible_tube_arc(0.25, -0.05, 0.05, 0.006, m)), m=512)
     assert got == pytest.approx(cf.element_to_cylinder_middle(0.25, 0.1, 0.006), rel=REL)
     assert got == pytest.approx(6.063e-3, rel=1e-3)
 
