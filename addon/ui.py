@@ -6,10 +6,15 @@ from .ops import role_objects
 from .scene_io import MESH_LIKE
 
 
-class VIEW3D_PT_hemilux(bpy.types.Panel):
+class _Sidebar:
+    """Where every hemilux panel lives: the 3D View's sidebar (N), tab "Illuminance"."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Illuminance"
+
+
+class VIEW3D_PT_hemilux(_Sidebar, bpy.types.Panel):
     bl_label = "Illuminance"
 
     def draw(self, context):
@@ -48,10 +53,7 @@ class VIEW3D_PT_hemilux(bpy.types.Panel):
             row.operator("hemilux.compute", icon="LIGHT_SUN")
 
 
-class VIEW3D_PT_hemilux_settings(bpy.types.Panel):
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Illuminance"
+class VIEW3D_PT_hemilux_settings(_Sidebar, bpy.types.Panel):
     bl_label = "Settings"
     bl_parent_id = "VIEW3D_PT_hemilux"
     bl_options = {"DEFAULT_CLOSED"}
@@ -80,10 +82,7 @@ class VIEW3D_PT_hemilux_settings(bpy.types.Panel):
         sub.prop(s, "lightmap_size")
 
 
-class VIEW3D_PT_hemilux_results(bpy.types.Panel):
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Illuminance"
+class VIEW3D_PT_hemilux_results(_Sidebar, bpy.types.Panel):
     bl_label = "Results"
     bl_parent_id = "VIEW3D_PT_hemilux"
 
@@ -110,10 +109,7 @@ class VIEW3D_PT_hemilux_results(bpy.types.Panel):
         layout.operator("hemilux.show_colours", icon="SHADING_SOLID")
 
 
-class VIEW3D_PT_hemilux_legend(bpy.types.Panel):
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Illuminance"
+class VIEW3D_PT_hemilux_legend(_Sidebar, bpy.types.Panel):
     bl_label = "Legend"
     bl_parent_id = "VIEW3D_PT_hemilux"
 

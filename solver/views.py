@@ -57,6 +57,7 @@ def hemicube_tables(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Exact delta form factors: top face (n, n) indexed [iy, ix], one side face (n/2, n)
     indexed [height, ix]. Their total (top + 4 sides) is 1 to rounding."""
     if n not in _TABLES:
+        _TABLES.clear()  # keep one resolution: at n = 4096 the tables are 0.2 GB
         e = np.linspace(-1.0, 1.0, n + 1)
         g = _corner_ff(e[None, :], e[:, None])
         top = g[1:, 1:] - g[1:, :-1] - g[:-1, 1:] + g[:-1, :-1]
