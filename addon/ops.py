@@ -22,8 +22,8 @@ import bpy
 import numpy as np
 
 from .. import solver
-from ..solver.escape import escape_steps
-from ..solver.lightmap import bake_lightmap, coverage
+from ..solver.solves.escape import escape_steps
+from ..solver.formats.lightmap import bake_lightmap, coverage
 from ..solver.mesh import DEGENERATE_REL, Mesh, triangle_geometry
 from ..solver.stats import summary
 from . import results, scene_io

@@ -25,8 +25,8 @@ import numpy as np
 from mathutils import Matrix
 
 from .. import solver
-from ..solver.exr import write_exr
-from ..solver.meshio import atomic_write, write_result_csv, write_text_atomic
+from ..solver.formats.exr import write_exr
+from ..solver.formats.meshio import atomic_write, write_result_csv, write_text_atomic
 from . import colour, scene_io
 from .props import ATTRIBUTE, UNIT_TEXT
 

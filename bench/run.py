@@ -52,9 +52,10 @@ for _p in (ROOT, os.path.join(ROOT, "tests"), HERE):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
-from solver import lamps, views  # noqa: E402
-from solver import irradiance as irr  # noqa: E402
-from solver.irradiance import build_context, compute_irradiance  # noqa: E402
+from solver import lamps  # noqa: E402
+from solver.formfactors import views  # noqa: E402
+from solver.solves import direct as irr  # noqa: E402
+from solver.solves.direct import build_context, compute_irradiance  # noqa: E402
 from solver.mesh import Mesh  # noqa: E402
 
 TARGETS = {"desk": (0.005, 1.0), "near": (0.005, 10.0)}  # (RMS relative error, ms per receiver)
@@ -455,7 +456,7 @@ def profile_auto(mesh, P, N, top=12):
     lines_out = []
     try:
         from line_profiler import LineProfiler
-        from solver import raster
+        from solver.formfactors import raster
         lp = LineProfiler(raster.rasterize, views.projected_form_factors, irr.build_context)
         lp(solve)(mesh, P, N, "auto")
         stats = lp.get_stats()

@@ -16,7 +16,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from solver.lamps import ballast_housing, desk, desk_grid_points, spiral_cfl, stick_3u  # noqa: E402
-from solver.meshio import write_obj, write_text_atomic  # noqa: E402
+from solver.formats.meshio import write_obj, write_text_atomic  # noqa: E402
 
 DESK_Z_M = -0.5  # 0.5 m below the lamp's centre (the origin)
 

@@ -10,8 +10,8 @@ numpy only, no bpy, relative imports only. Public API:
 """
 from .errors import Cancelled, SolverError
 from .mesh import CleanReport, Mesh, Patches, is_closed, make_patches, mesh_from_arrays, orientation
-from .irradiance import METHODS, IrradianceResult, compute_irradiance, irradiance_steps
-from .escape import EscapeResult, compute_escape
+from .solves.direct import METHODS, IrradianceResult, compute_irradiance, irradiance_steps
+from .solves.escape import EscapeResult, compute_escape
 
 __all__ = [
     "Cancelled", "SolverError", "CleanReport", "Mesh", "Patches", "is_closed", "make_patches",

@@ -11,7 +11,7 @@ import pytest
 
 from solver.lamps import desk, spiral_cfl
 from solver.mesh import Mesh, make_patches, mesh_from_arrays
-from solver.meshio import write_obj
+from solver.formats.meshio import write_obj
 
 ROOT = Path(__file__).absolute().parent.parent
 
@@ -223,7 +223,7 @@ def test_messages_name_the_problem(scene):
 
 def test_no_command_and_missing_flux(scene):
     before = sorted(os.listdir(scene))
-    assert_refused(run(cwd=scene), scene, before, "irradiance or escape")
+    assert_refused(run(cwd=scene), scene, before, "choose a command: irradiance, escape")
     assert_refused(run("irradiance", "--emitter", "lamp.obj", "--receivers", "pts.csv", "--out", "o.csv",
                        cwd=scene), scene, before, "--flux-lm")
 
@@ -289,8 +289,8 @@ def test_flux_units_and_lengths(scene):
 
 @needs_irradiance
 def test_mesh_receivers_json_and_exr(scene):
-    from solver.exr import read_exr
-    from solver.lightmap import uv_at, uv_to_texel
+    from solver.formats.exr import read_exr
+    from solver.formats.lightmap import uv_at, uv_to_texel
     proc = run("irradiance", "--emitter", "lamp.obj", "--exitance-w-m2", "1", "--receivers", "desk.obj",
                "--patch-size", "0.1", "--method", "analytic", "--workers", "1", "--out", "r.csv",
                "--json", "s.json", "--exr", "map.exr", "--exr-size", "100x60", cwd=scene)

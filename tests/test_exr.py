@@ -11,7 +11,7 @@ import pytest
 from solver.errors import SolverError
 
 OpenEXR = pytest.importorskip("OpenEXR")
-from solver.exr import read_exr, write_exr  # noqa: E402
+from solver.formats.exr import read_exr, write_exr  # noqa: E402
 
 ROOT = Path(__file__).absolute().parent.parent
 
@@ -104,7 +104,7 @@ def test_openimageio_backend_writes_the_same_file(tmp_path):
     img = (np.arange(12, dtype=np.float32).reshape(3, 4) + 0.25) * 7
     np.save(tmp_path / "img.npy", img)
     code = (f"import sys; sys.path.insert(0, {str(_bundled_oiio_path())!r}); sys.path.insert(0, {str(ROOT)!r})\n"
-            "import numpy as np\nfrom solver.exr import write_exr, read_exr\n"
+            "import numpy as np\nfrom solver.formats.exr import write_exr, read_exr\n"
             f"img = np.load({str(tmp_path / 'img.npy')!r})\n"
             f"write_exr({str(tmp_path / 'o.exr')!r}, img, {{'hemilux:unit': 'lux', 'hemilux:resolution': 64,"
             " 'hemilux:mean': 1.5}, backend='oiio')\n"

@@ -6,7 +6,7 @@ the solver's own length scales (the near plane 1e-6 R, the focused view's FOCUS_
 relative to R.
 
 References: the closed forms of tests/closed_forms.py (Modest #10, #11, #15, #19), Lambert's polygon
-formula (closed_forms.lambert_polygon, independent of solver/analytic.py), the analytic method on a
+formula (closed_forms.lambert_polygon, independent of solver/formfactors/analytic.py), the analytic method on a
 convex or unoccluded mesh (exact for it), the ray-traced quadrature of tests/brute_force.py (its own
 error estimate), a converged run, or the same scene computed another way (scaled, moved, welded).
 
@@ -45,10 +45,10 @@ import pytest
 import brute_force as bf
 import closed_forms as cf
 import solver
-from solver.analytic import point_triangle_form_factors
+from solver.formfactors.analytic import point_triangle_form_factors
 from solver.lamps import spiral_cfl, spiral_centreline, stick_3u, tube_mesh
 from solver.mesh import bounding_sphere, triangle_geometry
-from solver.views import hemicube_tables
+from solver.formfactors.views import hemicube_tables
 
 ROOT = Path(__file__).absolute().parent.parent
 PROJECTED = ("hemicube", "focused", "paper", "hybrid")
@@ -117,7 +117,7 @@ def test_row0_is_the_first_side_row_of_the_tables():
 def hemicube_res(method, n):
     """Resolution of the hemicube actually used: focused and hybrid fall back to a finer one near
     the lamp (read from the solver, which the lead is tuning)."""
-    from solver import irradiance as irr
+    from solver.solves import direct as irr
     if method in ("focused", "hybrid"):
         return irr.fallback_resolution(n) if hasattr(irr, "fallback_resolution") else n
     return n + (n % 2)
@@ -741,7 +741,7 @@ def test_inverted_lamp_through_the_api_is_refused(lamp, lamp_receivers):
 def test_cli_refuses_an_inverted_lamp(lamp, tmp_path):
     """python -m solver irradiance / escape with the inverted spiral: exit 2, one line naming the fix,
     no output written."""
-    from solver.meshio import write_obj
+    from solver.formats.meshio import write_obj
     write_obj(tmp_path / "inv.obj", flipped(lamp))
     (tmp_path / "pts.csv").write_text("x,y,z,nx,ny,nz\n0,0,-0.5,0,0,1\n")
     before = sorted(os.listdir(tmp_path))
@@ -824,7 +824,7 @@ def test_maximum_resolution_memory():
     factors, transient; the tables and their flat copy, 0.2 GB each, stay in views' module caches,
     which this test empties before and after); bound 1.5 GiB. The answer is exact to
     aliasing_tol(0.1 N) (rotated 20 deg)."""
-    from solver import views
+    from solver.formfactors import views
     v, t = cf.rectangle_mesh(np.array([-0.1, -0.1, 1.0]), np.array([0.2, 0, 0]), np.array([0, 0.2, 0]),
                              np.zeros(3))
     em = mesh(v @ rotation(np.radians(20), 0, 0).T, t)

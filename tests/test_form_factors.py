@@ -16,8 +16,8 @@ import pytest
 
 import closed_forms as cf
 import solver
-from solver.analytic import point_triangle_form_factors
-from solver.views import hemicube_tables
+from solver.formfactors.analytic import point_triangle_form_factors
+from solver.formfactors.views import hemicube_tables
 
 REL = 1e-9  # against the closed-form functions (tests/closed_forms.py)
 TABLE = 6e-11  # against view_factors.md's printed values: half a unit in their 10th decimal, plus rounding

@@ -278,7 +278,7 @@ SCENES = __import__("pathlib").Path(__file__).absolute().parent.parent / "blend_
 
 @pytest.mark.skipif(not (SCENES / "spiral_cfl.obj").exists(), reason="blend_scenes not generated")
 def test_committed_scenes_match_the_generators():
-    from solver.meshio import read_mesh, read_points_csv
+    from solver.formats.meshio import read_mesh, read_points_csv
     for name, mesh in (("spiral_cfl.obj", spiral_cfl()), ("stick_3u.obj", stick_3u())):
         disk = read_mesh(SCENES / name)
         assert np.array_equal(disk.triangles, mesh.triangles), f"{name} is stale: run make_lamps.py"

@@ -4,7 +4,7 @@ import pytest
 
 from solver.errors import SolverError
 from solver.lamps import desk
-from solver.lightmap import bake_lightmap, coverage, uv_at, uv_to_texel
+from solver.formats.lightmap import bake_lightmap, coverage, uv_at, uv_to_texel
 from solver.mesh import make_patches
 
 

@@ -7,7 +7,7 @@ import pytest
 from solver.errors import SolverError
 from solver.lamps import desk, spiral_cfl
 from solver.mesh import is_closed
-from solver.meshio import (atomic_write, read_mesh, read_mesh_report, read_points_csv, result_csv_text,
+from solver.formats.meshio import (atomic_write, read_mesh, read_mesh_report, read_points_csv, result_csv_text,
                            write_obj, write_result_csv)
 
 

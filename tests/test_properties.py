@@ -43,7 +43,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import solver
-from solver.analytic import point_triangle_form_factors
+from solver.formfactors.analytic import point_triangle_form_factors
 
 SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow,
                                                                          HealthCheck.filter_too_much])
@@ -247,7 +247,7 @@ def projected_width(q, p, n):
 
 def outline_bound(q, p, n, n_res):
     """Absolute outline bound D (module docstring) of quad q seen from p, normal n, on the top face."""
-    from solver.views import hemicube_tables
+    from solver.formfactors.views import hemicube_tables
     u = unit(np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0]))
     w = np.cross(n, u)
     d = q - p

@@ -6,7 +6,7 @@ import pytest
 
 import closed_forms as cf
 import solver
-from solver.analytic import point_triangle_form_factors
+from solver.formfactors.analytic import point_triangle_form_factors
 
 
 def mesh(v, t, name="mesh"):

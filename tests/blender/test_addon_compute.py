@@ -81,7 +81,7 @@ def test_exr_equals_csv_at_the_same_points(extension):
     bpy.ops.hemilux.compute()
     out = s.output_folder
     csv = read_csv(os.path.join(out, "Desk.csv"))
-    exr = import_module(extension.__name__ + ".solver.exr")
+    exr = import_module(extension.__name__ + ".solver.formats.exr")
     image, header = exr.read_exr(os.path.join(out, "Desk.exr"))
     assert image.shape == (64, 64) and image.dtype == np.float32
     # the plane primitive's UVs: u = x / size + 1/2, v = y / size + 1/2; row 0 is the top (v = 1)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SolverError
-from .irradiance import irradiance_steps, run_steps
-from .mesh import Mesh, bounding_sphere, make_patches
+from ..errors import SolverError
+from .direct import irradiance_steps, run_steps
+from ..mesh import Mesh, bounding_sphere, make_patches
 
 ESCAPE_METHODS = ("hemicube", "hybrid", "analytic", "paper")
 OFFSET_REL = 1e-6  # receiver offset along the patch normal, in lamp radii

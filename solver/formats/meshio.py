@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SolverError
-from .mesh import CleanReport, Mesh, mesh_from_arrays
+from ..errors import SolverError
+from ..mesh import CleanReport, Mesh, mesh_from_arrays
 
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 POINTS_HEADER = ("x", "y", "z", "nx", "ny", "nz")

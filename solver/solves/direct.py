@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analytic import point_triangle_form_factors
-from .errors import Cancelled, SolverError
-from .mesh import Mesh, bounding_sphere, is_closed, make_patches, orientation, triangle_geometry
-from .views import FOCUS_MIN_DISTANCE, projected_form_factors
+from ..formfactors.analytic import point_triangle_form_factors
+from ..errors import Cancelled, SolverError
+from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, orientation, triangle_geometry
+from ..formfactors.views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
 RESOLUTION_RANGE = (8, 4096)

@@ -1,0 +1,281 @@
+"""What every command shares: argument types, messages and progress, input loading, output staging.
+
+Outputs are written only after the computation succeeded, all through temporary files in the
+target folders, renamed at the end (write_outputs).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SolverError
+from ..formats.meshio import UNITS, atomic_write, read_mesh_report
+from ..mesh import Mesh, orientation
+from ..solves.direct import RESOLUTION_RANGE
+
+MAX_EXR_SIDE = 16384
+MAX_WORKERS = 256
+
+class UsageError(Exception):
+    """A command-line mistake found by argparse (reported like a SolverError)."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of usage + message
+        raise UsageError(message)
+
+
+# ---------------------------------------------------------------------------------------------
+# argument types
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return value
+
+
+def resolution_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"{value} is outside the supported range {lo}..{hi}")
+    return value
+
+
+def workers_arg(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 1 <= value <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"must be in 1..{MAX_WORKERS}, got {value}")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def exr_size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1024x512, got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    if not (1 <= w <= MAX_EXR_SIDE and 1 <= h <= MAX_EXR_SIDE):
+        raise argparse.ArgumentTypeError(f"width and height must be in 1..{MAX_EXR_SIDE}, got {w}x{h}")
+    return w, h
+
+
+def add_common(p, methods, default_method):
+    """Options of every command that reads one emitter."""
+    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj or .ply)")
+    p.add_argument("--method", choices=methods, metavar="METHOD",
+                   help=f"form factor method: {', '.join(methods)}")
+    p.add_argument("--resolution", type=resolution_arg, metavar="N",
+                   help=f"hemicube / image resolution in pixels ({RESOLUTION_RANGE[0]}..{RESOLUTION_RANGE[1]})")
+    p.add_argument("--unit", choices=tuple(UNITS), default="m",
+                   help="length unit of the mesh and point files (default m)")
+    p.add_argument("--flip-normals", action="store_true",
+                   help="reverse the emitter's triangle winding (normals pointing inward)")
+    p.add_argument("--quiet", action="store_true", help="no progress or information on stderr")
+    p.add_argument("--json", metavar="SUMMARY.json", help="write a JSON summary")
+    p.set_defaults(method=default_method)
+
+# messages and progress
+
+
+class Console:
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+
+    def info(self, msg: str):
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    @staticmethod
+    def warn(msg: str):
+        print(f"warning: {msg}", file=sys.stderr, flush=True)
+
+
+class Progress:
+    """Progress on stderr for runs longer than `delay` seconds: one updating line on a terminal,
+    otherwise a line at most every `interval` seconds."""
+
+    def __init__(self, label: str, quiet: bool, delay: float = 1.0, interval: float = 1.0):
+        self.label, self.quiet, self.delay, self.interval = label, quiet, delay, interval
+        self.t0 = time.perf_counter()
+        self.last = -1e9
+        self.tty = sys.stderr.isatty()
+        self.shown = False
+
+    def __call__(self, done, total) -> bool:
+        if self.quiet:
+            return True
+        now = time.perf_counter()
+        elapsed = now - self.t0
+        if elapsed < self.delay or (now - self.last < (0.1 if self.tty else self.interval) and done < total):
+            return True
+        self.last = now
+        frac = done / total if total else 1.0
+        eta = f", about {elapsed * (1 - frac) / frac:.0f} s left" if 0 < frac < 1 else ""
+        text = f"{self.label}: {done}/{total} ({100 * frac:.0f} %), {elapsed:.0f} s{eta}"
+        if self.tty:
+            print("\r" + text.ljust(72), end="", file=sys.stderr, flush=True)
+        else:
+            print(text, file=sys.stderr, flush=True)
+        self.shown = True
+        return True
+
+    def finish(self):
+        if self.shown and self.tty:
+            print(file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs
+
+
+def check_output(path, kind: str, inputs) -> Path:
+    """Fail early (before computing) for an output that could not be written. A missing folder is
+    fine: it is created when the results are written, after the computation succeeded."""
+    p = Path(path)
+    if p.is_dir():
+        raise SolverError(f"{kind} {p}: is a folder")
+    folder = p.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise SolverError(f"{kind} {p}: {str(folder)!r} is a file, not a folder")
+    if not os.access(folder, os.W_OK):
+        raise SolverError(f"{kind} {p}: folder {str(folder)!r} is not writable")
+    for src in inputs:
+        if Path(src).resolve() == p.resolve():
+            raise SolverError(f"{kind} {p} would overwrite the input {src}")
+    return p
+
+
+def check_outputs(outputs: dict, inputs) -> None:
+    seen = {}
+    for kind, path in outputs.items():
+        if path is None:
+            continue
+        p = check_output(path, kind, inputs)
+        key = p.resolve()
+        if key in seen:
+            raise SolverError(f"{kind} and {seen[key]} are the same file {p}")
+        seen[key] = kind
+
+
+def flipped(mesh: Mesh) -> Mesh:
+    uv = None if mesh.uv is None else mesh.uv[:, ::-1].copy()
+    return Mesh(mesh.vertices, mesh.triangles[:, ::-1].copy(), uv, mesh.name)
+
+
+def load_emitter(path, unit: str, flip: bool, console: Console) -> Mesh:
+    mesh, report = read_mesh_report(path, unit)
+    if report.changed:
+        console.warn(f"emitter {path}: {report}")
+    if flip:
+        mesh = flipped(mesh)
+    side = orientation(mesh)
+    if side == "inward":
+        if flip:
+            raise SolverError(f"emitter normals point inward after --flip-normals ({path}); "
+                              f"they were right before: drop --flip-normals")
+        raise SolverError(f"emitter normals point inward ({path}); fix the mesh or pass --flip-normals")
+    return mesh
+
+
+def load_mesh(path, unit: str, what: str, console: Console) -> Mesh:
+    mesh, report = read_mesh_report(path, unit)
+    if report.changed:
+        console.warn(f"{what} {path}: {report}")
+    return mesh
+
+
+# ---------------------------------------------------------------------------------------------
+
+def jsonable(value):
+    """JSON-safe copy: numpy scalars and arrays to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def decisions_text(decisions: dict) -> str:
+    return "; ".join(f"{k}: {v}" for k, v in decisions.items())
+
+
+def write_outputs(files: dict) -> None:
+    """files: {path: writer(tmp_path)}; all written to temporaries first, then all renamed.
+    Missing output folders are created first."""
+    for path in files:
+        try:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SolverError(f"{path}: cannot create its folder ({exc.strerror or exc})") from None
+    with contextlib.ExitStack() as stack:
+        for path, writer in files.items():
+            tmp = stack.enter_context(atomic_write(path))
+            writer(tmp)
+
+
+def text_writer(text: str):
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+    return write
+
+
+# ---------------------------------------------------------------------------------------------
+# commands
+
+
+def json_writer(doc: dict):
+    """A writer for write_outputs: the summary as JSON (numpy values converted, NaN as null)."""
+    return text_writer(json.dumps(jsonable(doc), indent=2, allow_nan=False) + "\n")

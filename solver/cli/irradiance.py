@@ -1,0 +1,164 @@
+"""`python -m solver irradiance`: direct irradiance from one emitter on receiver points or mesh patches.
+
+The receivers are a points CSV (x,y,z,nx,ny,nz) or a mesh (.obj / .ply), computed at its patch
+centroids with patch normals (make_patches with --patch-size, else its triangles). RESULT.csv has
+the header x,y,z,nx,ny,nz,E and one row per receiver in input (or patch) order; E is in lux with
+--flux-lm, else W/m2. SUMMARY.json holds unit, min, mean, max, u0 (area-weighted mean for meshes),
+flux_received (sum of E * patch area, lm or W, for meshes; null for points, which have no area),
+receivers, emitter_area (m2), emitter_triangles, method, resolution, seconds (wall clock of the
+computation), decisions (what "auto" chose and why; integer counts summed over worker blocks) and
+the inputs. --exr bakes E into the receiver mesh's UV space. --workers N splits the receivers into
+N contiguous blocks computed in a "spawn" process pool (workers.py), identical to --workers 1.
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SolverError
+from ..formats.lightmap import bake_lightmap
+from ..formats.meshio import read_points_csv, result_csv_text
+from ..mesh import make_patches
+from ..solves.direct import METHODS
+from ..stats import integral, summary
+from .common import (Console, Progress, add_common, check_outputs, decisions_text, exr_size,
+                     json_writer, load_emitter, load_mesh, nonneg_int, positive_float, text_writer,
+                     workers_arg, write_outputs)
+from .workers import run_irradiance_blocks
+
+NAME = "irradiance"
+
+
+def add_parser(sub):
+    irr = sub.add_parser("irradiance", help="irradiance / illuminance on receivers",
+                         description="Irradiance (W/m2) or illuminance (lux) on receiver points or mesh patches.")
+    add_common(irr, METHODS, "auto")
+    flux = irr.add_mutually_exclusive_group(required=True)
+    flux.add_argument("--flux-lm", type=positive_float, metavar="F", help="lamp flux in lumens (result in lux)")
+    flux.add_argument("--flux-w", type=positive_float, metavar="F", help="lamp flux in watts (result in W/m2)")
+    flux.add_argument("--exitance-w-m2", type=positive_float, metavar="M",
+                      help="uniform emitter exitance in W/m2 (with 1, E is the form factor)")
+    irr.add_argument("--receivers", required=True, metavar="POINTS.csv|MESH.obj|MESH.ply",
+                     help="points CSV (x,y,z,nx,ny,nz) or a receiver mesh")
+    irr.add_argument("--occluder", action="append", default=[], metavar="MESH.obj",
+                     help="an opaque mesh that casts shadows (repeatable)")
+    irr.add_argument("--patch-size", type=positive_float, metavar="METRES",
+                     help="cut a receiver mesh into patches no longer than this (default: its triangles)")
+    irr.add_argument("--emitter-patch-size", type=positive_float, metavar="METRES",
+                     help="cut the emitter into patches no longer than this (default: its triangles)")
+    irr.add_argument("--workers", type=workers_arg, default=os.cpu_count() or 1, metavar="N",
+                     help="processes to split the receivers over (default: all cores)")
+    irr.add_argument("--out", required=True, metavar="RESULT.csv", help="per-receiver result CSV")
+    irr.add_argument("--exr", metavar="LIGHTMAP.exr", help="float lightmap in the receiver mesh's UV space")
+    irr.add_argument("--exr-size", type=exr_size, metavar="WxH", help="lightmap size, e.g. 1024x512")
+    irr.add_argument("--exr-dilate", type=nonneg_int, default=2, metavar="N",
+                     help="texels of edge padding around UV charts (default 2)")
+
+
+def run(args, console: Console) -> int:
+    if args.exr_size is not None and args.exr is None:
+        raise SolverError("--exr-size needs --exr LIGHTMAP.exr")
+    rec_suffix = Path(args.receivers).suffix.lower()
+    if rec_suffix not in (".csv", ".obj", ".ply"):
+        raise SolverError(f"receivers {args.receivers}: expected a points .csv or a .obj / .ply mesh")
+    if args.exr is not None:
+        if args.exr_size is None:
+            raise SolverError("--exr needs --exr-size WxH (e.g. --exr-size 1024x512)")
+        if rec_suffix == ".csv":
+            raise SolverError("--exr needs a receiver mesh with UVs, not points")
+        if Path(args.exr).suffix.lower() != ".exr":
+            raise SolverError(f"--exr {args.exr}: the lightmap file name must end in .exr")
+        from ..formats.exr import available_backends
+        if not available_backends():
+            raise SolverError("--exr: no EXR writer: install the OpenEXR module (pip install openexr)")
+    inputs = [args.emitter, args.receivers, *args.occluder]
+    check_outputs({"--out": args.out, "--json": args.json, "--exr": args.exr}, inputs)
+
+    emitter = load_emitter(args.emitter, args.unit, args.flip_normals, console)
+    occluders = tuple(load_mesh(p, args.unit, "occluder", console) for p in args.occluder)
+    areas = None
+    patches = None
+    if rec_suffix == ".csv":
+        points, normals = read_points_csv(args.receivers, args.unit)
+        if args.patch_size is not None:
+            console.info("note: --patch-size applies to receiver meshes; ignored for points")
+    else:
+        rmesh = load_mesh(args.receivers, args.unit, "receivers", console)
+        if args.exr is not None and rmesh.uv is None:
+            raise SolverError(f"--exr: receiver mesh {args.receivers} has no UVs (every face needs "
+                              f"texture coordinates)")
+        patches = make_patches(rmesh, args.patch_size)
+        points, normals, areas = patches.centroids, patches.normals, patches.areas
+    kwargs = dict(flux_lm=args.flux_lm, flux_w=args.flux_w, exitance_w_m2=args.exitance_w_m2,
+                  occluders=occluders, method=args.method, resolution=args.resolution,
+                  emitter_patch_size_m=args.emitter_patch_size)
+    console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles; "
+                 f"{len(points)} receivers; {min(args.workers, len(points))} worker(s)")
+
+    progress = Progress("irradiance", args.quiet)
+    t0 = time.perf_counter()
+    try:
+        result = run_irradiance_blocks(emitter, points, normals, kwargs, args.workers, progress)
+    finally:
+        progress.finish()
+    seconds = time.perf_counter() - t0
+    values = np.asarray(result.irradiance, dtype=np.float64)
+    if not np.isfinite(values).all():
+        raise RuntimeError("the solver returned non-finite irradiance")
+    console.info(f"method: {result.method}"
+                 + (f", resolution {result.resolution}" if result.resolution else "")
+                 + (f" ({decisions_text(result.decisions)})" if result.decisions else ""))
+
+    stats = summary(values, areas)
+    flux_unit = "lm" if result.unit == "lux" else "W"
+    flux_received = None if areas is None else integral(values, areas)
+    doc = {
+        "command": "irradiance",
+        "unit": result.unit,
+        **stats,
+        "flux_received": flux_received,
+        "flux_received_unit": None if areas is None else flux_unit,
+        "receivers": int(len(values)),
+        "receiver_kind": "points" if areas is None else "mesh patches",
+        "receiver_area": None if areas is None else float(np.sum(areas)),
+        "emitter_area": float(result.emitter_area_m2),
+        "emitter_triangles": int(result.emitter_triangles),
+        "occluders": len(occluders),
+        "method": result.method,
+        "resolution": result.resolution,
+        "seconds": seconds,
+        "solver_seconds": float(result.seconds),
+        "workers": int(max(1, min(args.workers, len(values)))),
+        "decisions": result.decisions,
+        "inputs": {"emitter": str(args.emitter), "receivers": str(args.receivers),
+                   "occluders": [str(p) for p in args.occluder], "unit": args.unit,
+                   "flux_lm": args.flux_lm, "flux_w": args.flux_w, "exitance_w_m2": args.exitance_w_m2,
+                   "requested_method": args.method, "patch_size_m": args.patch_size,
+                   "emitter_patch_size_m": args.emitter_patch_size, "flip_normals": args.flip_normals},
+    }
+    files = {args.out: text_writer(result_csv_text(points, normals, values))}
+    if args.json:
+        files[args.json] = json_writer(doc)
+    if args.exr:
+        from ..formats.exr import write_exr
+        w, h = args.exr_size
+        image = bake_lightmap(patches.uv, values, w, h, dilate=args.exr_dilate)
+        attrs = {"hemilux:unit": result.unit, "hemilux:method": result.method,
+                 "hemilux:resolution": int(result.resolution or 0),  # 0: no image (analytic), as the add-on
+                 "hemilux:min": stats["min"], "hemilux:mean": stats["mean"], "hemilux:max": stats["max"],
+                 "hemilux:u0": stats["u0"]}
+        files[args.exr] = lambda tmp: write_exr(tmp, image, attrs)
+    write_outputs(files)
+
+    if not args.json:
+        label = "illuminance E [lux]" if result.unit == "lux" else "irradiance E [W/m2]"
+        print(f"{label} on {len(values)} {doc['receiver_kind']}: min {stats['min']:.4g}  "
+              f"mean {stats['mean']:.4g}  max {stats['max']:.4g}  U0 {stats['u0']:.3f}")
+        if flux_received is not None:
+            print(f"flux received: {flux_received:.4g} {flux_unit} on {doc['receiver_area']:.4g} m2")
+        print(f"method: {result.method}" + (f", resolution {result.resolution}" if result.resolution else "")
+              + f", {seconds:.2f} s")
+    return 0

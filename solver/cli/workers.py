@@ -1,0 +1,105 @@
+"""Receivers split over worker processes: contiguous blocks in a spawn pool, progress through a
+queue. The solver's per-receiver results do not depend on the batching, so the output equals one
+worker's."""
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue as queue_mod
+import signal
+
+import numpy as np
+
+from ..solves.direct import compute_irradiance
+from .common import jsonable
+
+_QUEUE = None
+
+
+def _init_worker(q):
+    global _QUEUE
+    _QUEUE = q
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and terminates us
+
+
+def _run_block(job):
+    block, points, normals, kwargs = job
+
+    def progress(done, total):
+        if _QUEUE is not None:
+            _QUEUE.put((block, done))
+        return True
+
+    return compute_irradiance(points=points, normals=normals, progress=progress, **kwargs)
+
+
+def _merge_decisions(blocks: list) -> dict:
+    """Decisions of several receiver blocks: integers (not bools) are counts over receivers and are
+    summed, nested dicts merged, other equal values kept, other differing values listed per block."""
+    if not blocks:
+        return {}
+    out = {}
+    for key in dict.fromkeys(k for d in blocks for k in d):
+        vals = [d.get(key) for d in blocks]
+        if all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in vals):
+            out[key] = int(sum(vals))
+        elif all(isinstance(v, dict) for v in vals):
+            out[key] = _merge_decisions(vals)
+        elif all(jsonable(v) == jsonable(vals[0]) for v in vals):
+            out[key] = vals[0]
+        else:
+            out[key] = {"per_block": vals}
+    return out
+
+
+def _merge_results(results: list):
+    if len(results) == 1:
+        return results[0]
+    first = results[0]
+    methods = sorted({r.method for r in results})
+    resolutions = sorted({r.resolution for r in results}, key=lambda x: -1 if x is None else x)
+    first.irradiance = np.concatenate([r.irradiance for r in results])
+    first.form_factor = np.concatenate([r.form_factor for r in results])
+    first.patch_irradiance_sum = np.sum([r.patch_irradiance_sum for r in results], axis=0)
+    first.method = methods[0] if len(methods) == 1 else "+".join(methods)
+    first.resolution = resolutions[0] if len(resolutions) == 1 else max(x for x in resolutions if x)
+    first.decisions = _merge_decisions([r.decisions for r in results])
+    first.seconds = float(sum(r.seconds for r in results))
+    return first
+
+
+def run_irradiance_blocks(emitter, points, normals, kwargs, workers: int, progress):
+    """compute_irradiance over contiguous receiver blocks in a spawn pool (in-process for 1)."""
+    total = len(points)
+    n = max(1, min(int(workers), total))
+    if n == 1:
+        return compute_irradiance(emitter, points, normals, progress=progress, **kwargs)
+    bounds = np.linspace(0, total, n + 1).round().astype(int)
+    jobs = [(b, points[bounds[b]:bounds[b + 1]], normals[bounds[b]:bounds[b + 1]],
+             dict(kwargs, emitter=emitter)) for b in range(n)]
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    done = [0] * n
+    pool = ctx.Pool(n, initializer=_init_worker, initargs=(q,))
+    try:
+        pending = pool.map_async(_run_block, jobs, chunksize=1)
+        while not pending.ready():
+            try:
+                block, d = q.get(timeout=0.1)
+                done[block] = d
+                progress(sum(done), total)
+            except queue_mod.Empty:
+                pass
+        results = pending.get()
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+    if sum(done) < total:
+        progress(total, total)
+    return _merge_results(results)
+
+
+# ---------------------------------------------------------------------------------------------
+# outputs
