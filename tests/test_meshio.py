@@ -116,7 +116,7 @@ def test_clean_report(tmp_path):
     ("short.obj", "v 0 0\n", "x y z"),
     ("line.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n", "at least 3"),
     ("flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "non-zero area"),
-    ("mesh.stl", "solid x\n", "unsupported"),
+    ("mesh.fbx", "Kaydara FBX Binary\n", "unsupported"),
 ])
 def test_bad_obj_files(tmp_path, name, content, fragment):
     path = tmp_path / name
@@ -247,7 +247,7 @@ def test_points_csv_single_row(tmp_path):
 
 @pytest.mark.parametrize("text,fragment", [
     ("x,y,z,nx,ny\n0,0,0,0,0\n", "line 1: header"),
-    ("x,y,z,nx,ny,nz,E\n0,0,0,0,0,1,3\n", "line 1: header"),
+    ("x,y,z,nx,ny,NX\n0,0,0,0,0,1\n", "line 1: header"),
     ("0,0,0,0,0,1\n", "line 1: header"),
     ("x,y,z,nx,ny,nz\n", "no points"),
     ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,0,0,0,1\n", "line 3: expected 6 values"),

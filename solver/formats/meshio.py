@@ -1,4 +1,11 @@
-"""Mesh and point files: OBJ and PLY in, OBJ out, receiver CSV in, result CSV out.
+"""Mesh and point files: OBJ, PLY, STL and 3DS in, OBJ out, receiver CSV in, result CSV out.
+
+read_mesh_report is the one place every command reads a mesh through (emitters, occluders, receiver
+meshes, scene and sweep files); it picks the reader by the file's suffix. STL (stl.py) and 3DS
+(tds.py) store float32 vertices, STL as an unindexed triangle soup: their vertices are welded
+(weld_vertices, within WELD_REL of the bounding-box diagonal) so that closedness, orientation and
+patching work as for an indexed mesh. STL facet normals stored in the file are compared with the
+triangles' winding; the winding is what is used, disagreements are reported.
 
 Every writer goes through atomic_write: the data is written to a temporary file in the target's
 folder and renamed over the target only when writing succeeded, so a failed or interrupted run
@@ -11,17 +18,27 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
+import sys
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SolverError
 from ..mesh import CleanReport, Mesh, mesh_from_arrays
+from .stl import read_stl
+from .tds import read_3ds
 
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 POINTS_HEADER = ("x", "y", "z", "nx", "ny", "nz")
+POINTS_DELIMITERS = (";", "\t", ",")  # tried in this order on the header line
 RESULT_HEADER = "x,y,z,nx,ny,nz,E"
-MESH_SUFFIXES = (".obj", ".ply")
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".3ds")
+# Vertices of STL / 3DS files closer than about this fraction of the bounding-box diagonal are one
+# vertex. float32 keeps 24 bits (relative step 6e-8), so copies of one vertex that an exporter
+# rounded separately differ by a few 1e-8 of the coordinates; 1e-6 of the diagonal welds those with
+# a margin, and is 0.2 um on a 0.2 m lamp, far below any feature that matters for light.
+WELD_REL = 1e-6
 
 
 def unit_scale(unit: str) -> float:
@@ -446,23 +463,139 @@ def _read_ply(path, data: bytes):
 # public readers / writers
 
 
+@dataclass(frozen=True)
+class MeshFileReport(CleanReport):
+    """A CleanReport plus what reading the file found: STL facets whose stored normal points against
+    their winding (`flipped_normals`, the first few 1-based facet numbers in `flipped_examples`),
+    how many corners were welded into how many vertices, and other notes."""
+
+    flipped_normals: int = 0
+    checked_normals: int = 0
+    flipped_examples: tuple = ()
+    welded_corners: int = 0
+    welded_vertices: int = 0
+    notes: tuple = ()
+
+    @property
+    def changed(self) -> bool:
+        return super().changed or bool(self.flipped_normals or self.notes)
+
+    def __str__(self) -> str:
+        parts = [CleanReport.__str__(self)] if super().changed else []
+        if self.flipped_normals:
+            shown = ", ".join(str(i) for i in self.flipped_examples)
+            more = ", ..." if self.flipped_normals > len(self.flipped_examples) else ""
+            parts.append(f"{self.flipped_normals} of {self.checked_normals} facets have a stored "
+                         f"normal opposite to their winding (facet {shown}{more}); the winding is "
+                         f"used (--flip-normals reverses it)")
+        parts.extend(self.notes)
+        return "; ".join(parts) if parts else "mesh clean"
+
+
+def weld_vertices(points: np.ndarray, rel_tol: float = WELD_REL) -> tuple[np.ndarray, np.ndarray]:
+    """Merge points closer than about rel_tol x the bounding-box diagonal: (vertices, index) with
+    points ~ vertices[index]. Each merged vertex keeps the coordinates of its first point.
+
+    Points are binned on grids of cell 2 tol shifted by 0 or tol along each axis (8 grids): two
+    points less than tol apart on every axis share a cell of at least one grid. Each point takes the
+    smallest index in its cells, repeated until nothing changes (chains of close points merge)."""
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    labels = np.arange(n)
+    finite = np.isfinite(p).all(axis=1)
+    fp = p[finite]
+    if len(fp):
+        lo = fp.min(axis=0)
+        tol = rel_tol * float(np.linalg.norm(fp.max(axis=0) - lo))
+        fidx = np.flatnonzero(finite)
+        if tol == 0:  # all finite points coincide
+            labels[fidx] = fidx[0]
+        else:
+            scaled = (fp - lo) / (2 * tol)  # <= 1 / (2 rel_tol) + 1 cells per axis: fits int64 keys
+            side = int(np.ceil(scaled.max())) + 2
+            shifts = [np.array([i, j, k]) * 0.5 for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+            keys = []
+            for sh in shifts:
+                cell = np.floor(scaled + sh).astype(np.int64)
+                if side ** 3 < 2 ** 62:
+                    keys.append((cell[:, 0] * side + cell[:, 1]) * side + cell[:, 2])
+                else:  # a very small rel_tol: keys would overflow int64
+                    keys.append(np.unique(cell, axis=0, return_inverse=True)[1].reshape(-1))
+            sub = np.arange(len(fp))
+            changed = True
+            while changed:
+                before = sub.copy()
+                for key in keys:
+                    sub = _group_min(key, sub)
+                changed = not np.array_equal(before, sub)
+            labels[fidx] = fidx[sub]
+    first, index = np.unique(labels, return_inverse=True)
+    return p[first], index.reshape(-1)
+
+
+def _group_min(key: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Each element's label replaced by the smallest label among the elements with its key."""
+    order = np.lexsort((labels, key))
+    ks = key[order]
+    start = np.concatenate([[True], ks[1:] != ks[:-1]])
+    group = np.cumsum(start) - 1
+    out = np.empty_like(labels)
+    out[order] = labels[order][start][group]
+    return out
+
+
+def _check_normals(corners: np.ndarray, stored: np.ndarray):
+    """(facets checked, flipped count, first flipped 1-based facet numbers): stored normals of zero
+    length and facets without area are not checked."""
+    winding = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    with np.errstate(invalid="ignore", over="ignore"):
+        dot = np.einsum("ij,ij->i", winding, stored)
+        ok = (np.linalg.norm(stored, axis=1) > 0) & (np.linalg.norm(winding, axis=1) > 0) & np.isfinite(dot)
+    flipped = np.flatnonzero(ok & (dot < 0))
+    return int(ok.sum()), len(flipped), tuple(int(i) + 1 for i in flipped[:5])
+
+
+def _read_soup(path, data: bytes, suffix: str):
+    """STL or 3DS: welded vertices, triangles, uv, and the extra report fields."""
+    extra = {}
+    if suffix == ".stl":
+        corners, stored, notes = read_stl(path, data)
+        checked, n_flip, examples = _check_normals(corners, stored)
+        extra.update(flipped_normals=n_flip, checked_normals=checked, flipped_examples=examples)
+        points, uv = corners.reshape(-1, 3), None
+        tri_of_points = np.arange(len(points)).reshape(-1, 3)
+    else:
+        points, tri_of_points, uv, notes = read_3ds(path, data)
+    verts, index = weld_vertices(points)
+    extra.update(welded_corners=len(points), welded_vertices=len(verts), notes=tuple(notes))
+    return verts, index[tri_of_points], uv, extra
+
+
 def read_mesh_report(path, unit: str = "m") -> tuple[Mesh, CleanReport]:
-    """Read an OBJ or PLY mesh (lengths in `unit`, converted to metres), validated and cleaned by
-    mesh_from_arrays; returns the mesh and the CleanReport of what was removed."""
+    """Read an OBJ, PLY, STL or 3DS mesh (lengths in `unit`, converted to metres), validated and
+    cleaned by mesh_from_arrays; returns the mesh and the report of what was removed (for STL and
+    3DS a MeshFileReport, which also tells welding, flipped stored normals and notes)."""
     scale = unit_scale(unit)
     suffix = Path(path).suffix.lower()
     if suffix not in MESH_SUFFIXES:
-        raise SolverError(f"{path}: unsupported mesh format {suffix or '(none)'!r}; use .obj or .ply")
+        raise SolverError(f"{path}: unsupported mesh format {suffix or '(none)'!r}; use .obj, .ply, "
+                          f".stl or .3ds")
     data = _read_bytes(path)
+    extra = None
     if suffix == ".obj":
         verts, tris, uv = _read_obj(path, _decode(data))
-    else:
+    elif suffix == ".ply":
         verts, tris, uv = _read_ply(path, data)
-    return mesh_from_arrays(verts * scale, tris, uv, name=Path(path).name)
+    else:
+        verts, tris, uv, extra = _read_soup(path, data, suffix)
+    mesh, report = mesh_from_arrays(verts * scale, tris, uv, name=Path(path).name)
+    if extra is not None:
+        report = MeshFileReport(**asdict(report), **extra)
+    return mesh, report
 
 
 def read_mesh(path, unit: str = "m") -> Mesh:
-    """Read an OBJ or PLY triangle mesh in metres (see read_mesh_report)."""
+    """Read an OBJ, PLY, STL or 3DS triangle mesh in metres (see read_mesh_report)."""
     return read_mesh_report(path, unit)[0]
 
 
@@ -492,39 +625,61 @@ def write_obj(path, mesh: Mesh, decimals: int = 6) -> None:
     _write_text(path, "".join(parts))
 
 
-def read_points_csv(path, unit: str = "m") -> tuple[np.ndarray, np.ndarray]:
-    """Receiver points from a CSV with the header exactly 'x,y,z,nx,ny,nz' (spaces allowed around
-    names) and one point per row. Positions are converted from `unit` to metres; normals are
-    normalised. Raises SolverError naming the file and line for a wrong header, a row with the wrong
-    number of columns or a non-number, NaN/inf values and zero-length normals. Blank lines are
-    skipped."""
+def _stderr_warning(msg: str) -> None:
+    print(f"warning: {msg}", file=sys.stderr, flush=True)
+
+
+def _points_header(path, head_no: int, head: str):
+    """(delimiter, column of each of x y z nx ny nz, names of the other columns) from the header."""
+    delim = next((d for d in POINTS_DELIMITERS if d in head), ",")
+    names = [h.strip().strip('"').strip() for h in head.split(delim)]
+    lower = [h.lower() for h in names]
+    missing = [n for n in POINTS_HEADER if n not in lower]
+    twice = sorted({n for n in lower if n in POINTS_HEADER and lower.count(n) > 1})
+    if missing or twice:
+        why = (f"no column {', '.join(missing)}" if missing else f"column {', '.join(twice)} given twice")
+        raise SolverError(f"{path}: line {head_no}: header must name the columns "
+                          f"{','.join(POINTS_HEADER)} (any order or case, separated by ',' or ';'): "
+                          f"{why} in {head.strip()!r}")
+    cols = [lower.index(n) for n in POINTS_HEADER]
+    extra = [names[i] or f"#{i + 1}" for i in range(len(names)) if i not in cols]
+    return delim, cols, extra
+
+
+def read_points_csv(path, unit: str = "m", warn=None) -> tuple[np.ndarray, np.ndarray]:
+    """Receiver points from a CSV: a header naming x, y, z, nx, ny, nz (any order, any case; other
+    columns are ignored and named in a warning through `warn`, default: a `warning:` line on
+    stderr), then one point per row, in file order. Separators: ',' or, as spreadsheets in
+    decimal-comma locales save them, ';' (or a tab) with decimal commas ('-0,5') or points.
+    Positions are converted from `unit` to metres; normals are normalised. Raises SolverError naming
+    the file and line for a wrong header, a row with the wrong number of columns or a non-number,
+    NaN/inf values and zero-length normals. Blank lines are skipped."""
     scale = unit_scale(unit)
     text = _decode(_read_bytes(path))
-    lines = text.splitlines()
-    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
+    numbered = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     head_no, head = numbered[0]
-    names = tuple(h.strip() for h in head.split(","))
-    if names != POINTS_HEADER:
-        raise SolverError(f"{path}: line {head_no}: header must be exactly {','.join(POINTS_HEADER)!r}, "
-                          f"got {head.strip()!r}")
+    delim, cols, extra = _points_header(path, head_no, head)
     rows = numbered[1:]
     if not rows:
         raise SolverError(f"{path}: no points after the header")
-    lineno = np.array([n for n, _ in rows])
+    width = len(cols) + len(extra)
+    split = [ln.split(delim) for _, ln in rows]
+    for (n, _), cells in zip(rows, split):
+        if len(cells) != width:
+            raise SolverError(f"{path}: line {n}: expected {width} values (as the header has), got "
+                              f"{len(cells)}")
+    cells = [c.strip().strip('"') for r in split for c in (r[i] for i in cols)]
+    if delim != ",":
+        cells = [c.replace(",", ".") for c in cells]
     try:
-        arr = np.loadtxt([ln for _, ln in rows], delimiter=",", dtype=np.float64, ndmin=2)
-        if arr.shape[1] != 6:
-            raise ValueError
+        arr = np.array(cells, dtype=np.float64).reshape(-1, 6)
     except ValueError:
-        for n, ln in rows:  # error path only: find the first bad line
-            cells = ln.split(",")
-            if len(cells) != 6:
-                raise SolverError(f"{path}: line {n}: expected 6 values (x,y,z,nx,ny,nz), got "
-                                  f"{len(cells)}") from None
-            for c in cells:
-                if not _is_float(c):
-                    raise SolverError(f"{path}: line {n}: {c.strip()!r} is not a number") from None
-        raise SolverError(f"{path}: cannot parse the points") from None
+        bad = next(i for i, c in enumerate(cells) if not _is_float(c))
+        raise SolverError(f"{path}: line {rows[bad // 6][0]}: {split[bad // 6][cols[bad % 6]].strip()!r} "
+                          f"is not a number") from None
+    if extra:
+        (warn or _stderr_warning)(f"{path}: columns ignored: {', '.join(extra)}")
+    lineno = np.array([n for n, _ in rows])
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         raise SolverError(f"{path}: line {lineno[np.argmax(bad)]}: NaN or infinite value")
