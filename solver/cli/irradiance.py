@@ -62,8 +62,9 @@ def run(args, console: Console) -> int:
     if args.exr_size is not None and args.exr is None:
         raise SolverError("--exr-size needs --exr LIGHTMAP.exr")
     rec_suffix = Path(args.receivers).suffix.lower()
-    if rec_suffix not in (".csv", ".obj", ".ply"):
-        raise SolverError(f"receivers {args.receivers}: expected a points .csv or a .obj / .ply mesh")
+    if rec_suffix not in (".csv", ".obj", ".ply", ".stl", ".3ds"):
+        raise SolverError(f"receivers {args.receivers}: expected a points .csv or a .obj / .ply / .stl / "
+                          f".3ds mesh")
     if args.exr is not None:
         if args.exr_size is None:
             raise SolverError("--exr needs --exr-size WxH (e.g. --exr-size 1024x512)")
