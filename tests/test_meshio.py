@@ -1,12 +1,13 @@
 """Mesh / point file reading and writing."""
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from solver.errors import SolverError
 from solver.lamps import desk, spiral_cfl
-from solver.mesh import is_closed
+from solver.mesh import Mesh, is_closed
 from solver.formats.meshio import (atomic_write, read_mesh, read_mesh_report, read_points_csv, result_csv_text,
                            write_obj, write_result_csv)
 
@@ -248,6 +249,11 @@ def test_points_csv_single_row(tmp_path):
 @pytest.mark.parametrize("text,fragment", [
     ("x,y,z,nx,ny\n0,0,0,0,0\n", "line 1: header"),
     ("x,y,z,nx,ny,NX\n0,0,0,0,0,1\n", "line 1: header"),
+    ("x;y;z;nx;ny\n0;0;0;0;0\n", "no column nz"),
+    ("x;y;z;nx;ny;nz\n0;0;0;0;0;1\n0;0;0;0,5;0\n", "line 3: expected 6 values"),
+    ("x;y;z;nx;ny;nz\n0;0;1.234,5;0;0;1\n", "line 2: '1.234,5' is not a number"),
+    ("x;y;z;nx;ny;nz\n0,0;0,0;0,0;0,0;0,0;0,0\n", "line 2: zero-length normal"),
+    ("x,y,z,nx,ny,nz\n0,5;0;0;0;0;1\n", "line 2: expected 6 values"),  # ';' rows under a ',' header
     ("0,0,0,0,0,1\n", "line 1: header"),
     ("x,y,z,nx,ny,nz\n", "no points"),
     ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,0,0,0,1\n", "line 3: expected 6 values"),
@@ -263,6 +269,84 @@ def test_bad_points_csv(tmp_path, text, fragment):
         read_points_csv(tmp_path / "pts.csv")
     prefix, _, message = str(info.value).partition("pts.csv")
     assert message and fragment in message
+
+
+# The same points as a spreadsheet saves them in a decimal-point and a decimal-comma locale.
+LOCALE_POINTS = np.array([[-0.5, 0.25, 0.0, 0.0, 0.0, 1.0], [0.125, -1.5, 0.03, 0.6, 0.0, 0.8],
+                          [2.0, 0.1, -0.75, 0.0, -1.0, 0.0], [-0.3333333333, 7.5e-3, 1.0, 1.0, 1.0, 1.0]])
+
+
+def _sheet(delim, decimal, order=(0, 1, 2, 3, 4, 5), names=("x", "y", "z", "nx", "ny", "nz"), extra=(),
+           rows=LOCALE_POINTS):
+    head = delim.join([names[i] for i in order] + [e for e, _ in extra])
+    body = "".join(delim.join([repr(float(r[i])).replace(".", decimal) for i in order] + [v for _, v in extra])
+                   + "\r\n" for r in rows)
+    return "\ufeff" + head + "\r\n" + body
+
+
+def test_points_csv_both_locales_identical(tmp_path):
+    (tmp_path / "en.csv").write_text(_sheet(",", "."), encoding="utf-8")
+    (tmp_path / "de.csv").write_text(_sheet(";", ","), encoding="utf-8")
+    (tmp_path / "tab.csv").write_text(_sheet("\t", ","), encoding="utf-8")
+    (tmp_path / "semi_point.csv").write_text(_sheet(";", "."), encoding="utf-8")
+    en = read_points_csv(tmp_path / "en.csv")
+    for other in ("de.csv", "tab.csv", "semi_point.csv"):
+        got = read_points_csv(tmp_path / other)
+        assert np.array_equal(got[0], en[0]) and np.array_equal(got[1], en[1])
+    assert np.array_equal(en[0], LOCALE_POINTS[:, :3])  # repr round-trips exactly
+
+
+def test_points_csv_header_any_order_and_case_extra_columns(tmp_path):
+    order = (5, 1, 3, 0, 2, 4)
+    names = ("X", "Y", "z", "Nx", "nY", "NZ")
+    text = _sheet(";", ",", order=order, names=names, extra=[("Name", "lamp A"), ("E [lx]", "12,5")])
+    (tmp_path / "p.csv").write_text(text, encoding="utf-8")
+    warnings = []
+    pts, nrm = read_points_csv(tmp_path / "p.csv", warn=warnings.append)
+    ref = read_points_csv_ref()
+    assert np.array_equal(pts, ref[0]) and np.array_equal(nrm, ref[1])
+    assert len(warnings) == 1 and warnings[0].endswith("columns ignored: Name, E [lx]")
+    assert '"' not in warnings[0] and str(tmp_path / "p.csv") in warnings[0]
+
+
+def read_points_csv_ref():
+    p = LOCALE_POINTS
+    return p[:, :3], p[:, 3:] / np.linalg.norm(p[:, 3:], axis=1)[:, None]
+
+
+def test_points_csv_quoted_cells(tmp_path):
+    (tmp_path / "q.csv").write_text('"x";"y";"z";"nx";"ny";"nz"\n"0,5";"1";"2";"0";"0";"1"\n')
+    pts, _ = read_points_csv(tmp_path / "q.csv")
+    assert pts.tolist() == [[0.5, 1.0, 2.0]]
+
+
+def test_points_csv_locales_cli_same_result_in_input_order(tmp_path):
+    """Through the command: both locales give byte-identical results, rows in the input's order, and
+    extra columns give one warning line."""
+    import subprocess
+    import sys
+    root = Path(__file__).absolute().parent.parent
+    v = np.array([[-0.2, -0.15, 0.5], [0.2, -0.15, 0.5], [0.2, 0.15, 0.5], [-0.2, 0.15, 0.5]])
+    write_obj(tmp_path / "lamp.obj", Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), None, "sq"), decimals=9)
+    rows = LOCALE_POINTS[[2, 0, 3, 1]] * [1, 1, 0, 1, 1, 1]  # receivers below the lamp, not sorted
+    rows[:, 3:] = [0.0, 0.3, 1.0]
+    (tmp_path / "en.csv").write_text(_sheet(",", ".", rows=rows))
+    (tmp_path / "de.csv").write_text(_sheet(";", ",", order=(3, 4, 5, 2, 1, 0), names=("X", "Y", "Z", "NX", "NY", "NZ"),
+                                            extra=[("id", "7")], rows=rows))
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = {}
+    for name in ("en", "de"):
+        proc = subprocess.run([sys.executable, "-m", "solver", "irradiance", "--emitter", "lamp.obj",
+                               "--exitance-w-m2", "1", "--receivers", f"{name}.csv", "--method", "analytic",
+                               "--workers", "1", "--quiet", "--out", f"{name}_out.csv"],
+                              capture_output=True, text=True, cwd=tmp_path, env=env)
+        assert proc.returncode == 0, proc.stderr
+        out[name] = ((tmp_path / f"{name}_out.csv").read_text(), proc.stderr)
+    assert out["en"][0] == out["de"][0]
+    assert out["en"][1] == "" and out["de"][1] == "warning: de.csv: columns ignored: id\n"
+    res = np.loadtxt(out["en"][0].splitlines()[1:], delimiter=",")
+    np.testing.assert_allclose(res[:, :3], rows[:, :3], rtol=1e-9, atol=1e-12)  # input order kept
+    assert (res[:, 6] > 0).all()
 
 
 def test_points_csv_missing_and_empty(tmp_path):
