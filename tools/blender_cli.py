@@ -7,6 +7,12 @@
 It builds this repository's extension with tools/build_extension.py, installs and enables it in a
 Blender user folder (BLENDER_USER_RESOURCES; a temporary one unless you set it), and runs the
 same handler as `blender -c hemilux` (addon/cli.py) with the same options and outputs.
+
+Its input is a .blend scene: lamps and receivers are Blender objects, so any format Blender imports
+(File > Import: OBJ, PLY, STL, glTF, FBX, ...) works once it is in the scene. The batch solver
+without Blender, `python -m solver irradiance|escape`, reads the files directly: meshes as .obj,
+.ply, .stl (binary or ASCII) or .3ds (--emitter, --occluder, --receivers), receiver points as a CSV
+with the columns x, y, z, nx, ny, nz (',' or ';' separated, decimal points or commas).
 """
 from __future__ import annotations
 

@@ -12,7 +12,8 @@ them, the library the seed paper's program used):
 
 Every other chunk (materials, lights, cameras, the keyframer, smoothing groups) is skipped by its
 length; a length that runs past its parent chunk is refused as a malformed file. All objects are
-merged into one mesh.
+merged into one mesh. The file's master scale (chunk 0x0100) is not applied, as lib3ds does not
+apply it to vertices either: the length unit comes from --unit.
 
 The vertices in POINT_ARRAY are already in world coordinates; MESH_MATRIX is the object's local
 frame (what a renderer inverts to animate the object with the keyframer), so it is not applied.
