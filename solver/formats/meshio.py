@@ -496,41 +496,42 @@ def weld_vertices(points: np.ndarray, rel_tol: float = WELD_REL) -> tuple[np.nda
     """Merge points closer than about rel_tol x the bounding-box diagonal: (vertices, index) with
     points ~ vertices[index]. Each merged vertex keeps the coordinates of its first point.
 
-    Points are binned on grids of cell 2 tol shifted by 0 or tol along each axis (8 grids): two
-    points less than tol apart on every axis share a cell of at least one grid. Each point takes the
-    smallest index in its cells, repeated until nothing changes (chains of close points merge)."""
+    Exact copies are merged first (np.unique). The distinct points are then binned on grids of cell
+    2 tol shifted by 0 or tol along each axis (8 grids): two points less than tol apart on every
+    axis share a cell of at least one grid. Each point takes the smallest file index in its cells,
+    repeated until nothing changes (chains of close points merge)."""
     p = np.asarray(points, dtype=np.float64)
-    n = len(p)
-    labels = np.arange(n)
-    finite = np.isfinite(p).all(axis=1)
-    fp = p[finite]
-    if len(fp):
-        lo = fp.min(axis=0)
-        tol = rel_tol * float(np.linalg.norm(fp.max(axis=0) - lo))
-        fidx = np.flatnonzero(finite)
-        if tol == 0:  # all finite points coincide
-            labels[fidx] = fidx[0]
-        else:
-            scaled = (fp - lo) / (2 * tol)  # <= 1 / (2 rel_tol) + 1 cells per axis: fits int64 keys
-            side = int(np.ceil(scaled.max())) + 2
-            shifts = [np.array([i, j, k]) * 0.5 for i in (0, 1) for j in (0, 1) for k in (0, 1)]
-            keys = []
-            for sh in shifts:
-                cell = np.floor(scaled + sh).astype(np.int64)
-                if side ** 3 < 2 ** 62:
-                    keys.append((cell[:, 0] * side + cell[:, 1]) * side + cell[:, 2])
-                else:  # a very small rel_tol: keys would overflow int64
-                    keys.append(np.unique(cell, axis=0, return_inverse=True)[1].reshape(-1))
-            sub = np.arange(len(fp))
-            changed = True
-            while changed:
-                before = sub.copy()
-                for key in keys:
-                    sub = _group_min(key, sub)
-                changed = not np.array_equal(before, sub)
-            labels[fidx] = fidx[sub]
-    first, index = np.unique(labels, return_inverse=True)
-    return p[first], index.reshape(-1)
+    labels = np.arange(len(p))
+    fidx = np.flatnonzero(np.isfinite(p).all(axis=1))  # non-finite points stay alone
+    if len(fidx):
+        uniq, first, inv = np.unique(p[fidx], axis=0, return_index=True, return_inverse=True)
+        sub = _weld_distinct(uniq, first, rel_tol)
+        labels[fidx] = fidx[sub[inv.reshape(-1)]]
+    keep, index = np.unique(labels, return_inverse=True)
+    return p[keep], index.reshape(-1)
+
+
+def _weld_distinct(pts: np.ndarray, labels: np.ndarray, rel_tol: float) -> np.ndarray:
+    """The smallest label among the points chained to each point by distances below the tolerance."""
+    lo = pts.min(axis=0)
+    tol = rel_tol * float(np.linalg.norm(pts.max(axis=0) - lo))
+    if len(pts) < 2 or tol == 0:
+        return labels
+    scaled = (pts - lo) / (2 * tol)  # <= 1 / (2 rel_tol) + 1 cells per axis
+    side = int(np.ceil(scaled.max())) + 2
+    keys = []
+    for sh in ([i, j, k] for i in (0, 0.5) for j in (0, 0.5) for k in (0, 0.5)):
+        cell = np.floor(scaled + sh).astype(np.int64)
+        if side ** 3 < 2 ** 62:
+            keys.append((cell[:, 0] * side + cell[:, 1]) * side + cell[:, 2])
+        else:  # a very small rel_tol: keys would overflow int64
+            keys.append(np.unique(cell, axis=0, return_inverse=True)[1].reshape(-1))
+    while True:
+        before = labels
+        for key in keys:
+            labels = _group_min(key, labels)
+        if np.array_equal(before, labels):
+            return labels
 
 
 def _group_min(key: np.ndarray, labels: np.ndarray) -> np.ndarray:
