@@ -284,3 +284,8 @@ def test_unknown_chunks_skipped(tmp_path):
     (tmp_path / "u.3ds").write_bytes(data)
     mesh = read_mesh(tmp_path / "u.3ds")
     assert mesh.triangles.tolist() == [[0, 1, 2]]
+
+
+def test_bytes_after_the_main_chunk_ignored(tmp_path):
+    (tmp_path / "pad.3ds").write_bytes(_chunk(0x4D4D, _chunk(0x3D3D, _tri_object(b"f"))) + b"\xff" * 9)
+    assert read_mesh(tmp_path / "pad.3ds").triangles.tolist() == [[0, 1, 2]]

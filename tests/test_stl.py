@@ -309,3 +309,11 @@ def test_weld_tolerance():
     assert np.array_equal(index[:12], index[12:24])
     assert np.array_equal(verts[index[:12]], base)  # the first copy's coordinates are kept
     assert WELD_REL == 1e-6
+
+
+def test_ascii_with_nul_padding_is_ascii(tmp_path):
+    text = "solid t\n" + "".join("facet normal 0 0 0\nouter loop\n" + "".join(
+        f"vertex {x} {y} {z}\n" for x, y, z in c) + "endloop\nendfacet\n" for c in TETRA) + "endsolid t\n"
+    (tmp_path / "pad.stl").write_bytes(text.encode() + b"\0" * 40)
+    mesh, report = read_mesh_report(tmp_path / "pad.stl")
+    assert len(mesh.triangles) == 4 and not report.changed

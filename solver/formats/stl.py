@@ -6,8 +6,9 @@ header, a uint32 facet count, then 50 bytes per facet: the normal (3 float32), t
 `outer loop`, three `vertex x y z`, `endloop`, `endfacet`, and `endsolid`; keywords in any case,
 several solids in one file are merged.
 
-Which one a file is: ASCII when it starts with the word `solid` and holds no NUL byte (binary
-facets always hold some: zero attributes and normal components); binary otherwise. Many binary
+Which one a file is: ASCII when it starts with the word `solid` and holds no NUL byte before its
+end (binary facets always hold some: zero attributes, normal components, the count's high bytes);
+binary otherwise. Many binary
 files also start with "solid" in their header (SolidWorks writes that), so the first word alone does
 not decide. A binary file shorter than its header's facet count says is refused as truncated.
 """
@@ -27,7 +28,7 @@ _SOLID_LINE = re.compile(rb"^[ \t]*(?:end)?solid\b[^\r\n]*", re.IGNORECASE | re.
 def read_stl(path, data: bytes):
     """(F, 3, 3) facet corners and (F, 3) stored facet normals (float64, values as written), and a
     list of notes about the file (e.g. bytes ignored after the last facet)."""
-    if data.lstrip()[:5].lower() == b"solid" and b"\0" not in data:
+    if data.lstrip()[:5].lower() == b"solid" and b"\0" not in data.rstrip(b"\0 \t\r\n"):
         return _read_ascii(path, data)
     return _read_binary(path, data)
 
@@ -44,7 +45,8 @@ def _read_binary(path, data: bytes):
         raise SolverError(f"{path}: truncated binary STL: the header announces {count} facets "
                           f"({need} bytes), the file has {size} bytes ({have} whole facets)")
     if count == 0:
-        raise SolverError(f"{path}: no facets (binary STL with a facet count of 0)")
+        raise SolverError(f"{path}: no facets (binary STL whose header's facet count is 0; "
+                          f"{size - _HEADER} bytes follow it)")
     notes = []
     if size > need:
         notes.append(f"{size - need} bytes after the last of the {count} facets ignored")
@@ -54,6 +56,7 @@ def _read_binary(path, data: bytes):
 
 def _read_ascii(path, data: bytes):
     # the solid lines carry a free-text name (which may contain keywords): drop them first
+    data = data.rstrip(b"\0")  # NUL padding some writers leave at the end
     body = _SOLID_LINE.sub(b" ", data)
     tokens = np.array(body.decode("latin-1").lower().split())
     facet = np.flatnonzero(tokens == "facet")

@@ -78,23 +78,25 @@ def _trimesh(path, data: bytes, start: int, end: int, name: str) -> dict:
 def _objects(path, data: bytes):
     """Every triangle mesh object in the file, in file order."""
     found = []
-    for cid, s, e in _chunks(path, data, 0, len(data)):
-        if cid != MAIN3DS:
+    # the main chunk (read_3ds checked its id) only, as lib3ds reads it: bytes after it are ignored
+    _, s, e = next(_chunks(path, data, 0, len(data)))
+    for cid2, s2, e2 in _chunks(path, data, s, e):
+        if cid2 != EDIT3DS:
             continue
-        for cid2, s2, e2 in _chunks(path, data, s, e):
-            if cid2 != EDIT3DS:
-                continue
-            for cid3, s3, e3 in _chunks(path, data, s2, e2):
-                if cid3 != EDIT_OBJECT:
-                    continue
-                nul = data.find(b"\0", s3, e3)
-                if nul < 0:
-                    raise SolverError(f"{path}: malformed 3DS file: object name at byte {s3} has no end")
-                name = data[s3:nul].decode("latin-1")
-                for cid4, s4, e4 in _chunks(path, data, nul + 1, e3):
-                    if cid4 == OBJ_TRIMESH:
-                        found.append(_trimesh(path, data, s4, e4, name))
+        for cid3, s3, e3 in _chunks(path, data, s2, e2):
+            if cid3 == EDIT_OBJECT:
+                found.extend(_edit_object(path, data, s3, e3))
     return found
+
+
+def _edit_object(path, data: bytes, start: int, end: int) -> list:
+    """The triangle meshes of one named object (hidden ones too, as lib3ds reads them)."""
+    nul = data.find(b"\0", start, end)
+    if nul < 0:
+        raise SolverError(f"{path}: malformed 3DS file: object name at byte {start} has no end")
+    name = data[start:nul].decode("latin-1")
+    return [_trimesh(path, data, s, e, name) for cid, s, e in _chunks(path, data, nul + 1, end)
+            if cid == OBJ_TRIMESH]
 
 
 def _unmirror(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
