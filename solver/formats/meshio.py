@@ -487,7 +487,7 @@ class MeshFileReport(CleanReport):
             more = ", ..." if self.flipped_normals > len(self.flipped_examples) else ""
             parts.append(f"{self.flipped_normals} of {self.checked_normals} facets have a stored "
                          f"normal opposite to their winding (facet {shown}{more}); the winding is "
-                         f"used (--flip-normals reverses it)")
+                         f"used (for an emitter, --flip-normals reverses every facet)")
         parts.extend(self.notes)
         return "; ".join(parts) if parts else "mesh clean"
 
