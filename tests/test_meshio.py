@@ -314,6 +314,13 @@ def read_points_csv_ref():
     return p[:, :3], p[:, 3:] / np.linalg.norm(p[:, 3:], axis=1)[:, None]
 
 
+def test_points_csv_trailing_separators(tmp_path):
+    (tmp_path / "t.csv").write_text("x;y;z;nx;ny;nz;\n1;2;3;0;0;1;\n")
+    warnings = []
+    pts, _ = read_points_csv(tmp_path / "t.csv", warn=warnings.append)
+    assert pts.tolist() == [[1.0, 2.0, 3.0]] and warnings == []  # an unnamed empty column: no warning
+
+
 def test_points_csv_quoted_cells(tmp_path):
     (tmp_path / "q.csv").write_text('"x";"y";"z";"nx";"ny";"nz"\n"0,5";"1";"2";"0";"0";"1"\n')
     pts, _ = read_points_csv(tmp_path / "q.csv")

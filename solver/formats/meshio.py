@@ -631,7 +631,8 @@ def _stderr_warning(msg: str) -> None:
 
 
 def _points_header(path, head_no: int, head: str):
-    """(delimiter, column of each of x y z nx ny nz, names of the other columns) from the header."""
+    """From the header: the delimiter, the column of each of x y z nx ny nz, the other columns and
+    the names of those that have one."""
     delim = next((d for d in POINTS_DELIMITERS if d in head), ",")
     names = [h.strip().strip('"').strip() for h in head.split(delim)]
     lower = [h.lower() for h in names]
@@ -643,8 +644,8 @@ def _points_header(path, head_no: int, head: str):
                           f"{','.join(POINTS_HEADER)} (any order or case, separated by ',' or ';'): "
                           f"{why} in {head.strip()!r}")
     cols = [lower.index(n) for n in POINTS_HEADER]
-    extra = [names[i] or f"#{i + 1}" for i in range(len(names)) if i not in cols]
-    return delim, cols, extra
+    extra = [i for i in range(len(names)) if i not in cols]
+    return delim, cols, extra, [names[i] for i in extra if names[i]]  # unnamed: a trailing separator
 
 
 def read_points_csv(path, unit: str = "m", warn=None) -> tuple[np.ndarray, np.ndarray]:
@@ -659,7 +660,7 @@ def read_points_csv(path, unit: str = "m", warn=None) -> tuple[np.ndarray, np.nd
     text = _decode(_read_bytes(path))
     numbered = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     head_no, head = numbered[0]
-    delim, cols, extra = _points_header(path, head_no, head)
+    delim, cols, extra, extra_names = _points_header(path, head_no, head)
     rows = numbered[1:]
     if not rows:
         raise SolverError(f"{path}: no points after the header")
@@ -678,8 +679,8 @@ def read_points_csv(path, unit: str = "m", warn=None) -> tuple[np.ndarray, np.nd
         bad = next(i for i, c in enumerate(cells) if not _is_float(c))
         raise SolverError(f"{path}: line {rows[bad // 6][0]}: {split[bad // 6][cols[bad % 6]].strip()!r} "
                           f"is not a number") from None
-    if extra:
-        (warn or _stderr_warning)(f"{path}: columns ignored: {', '.join(extra)}")
+    if extra_names:
+        (warn or _stderr_warning)(f"{path}: columns ignored: {', '.join(extra_names)}")
     lineno = np.array([n for n, _ in rows])
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
