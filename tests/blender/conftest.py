@@ -1,6 +1,11 @@
 """Tests of the add-on as users get it: the zip built by tools/build_extension.py (or $HEMILUX_ZIP),
 installed into the bpy module's sandboxed user folder. Skipped when bpy is not installed.
 
+Each environment tests with its own bpy (.venv: 5.0.1, .venv-bpy42: 4.2 LTS; `make test` runs
+both): the zip is $HEMILUX_ZIP when set (CI installs the one artefact it built into every
+version), otherwise one built from this checkout by the running environment's own Blender
+extension tool. The header of the pytest run names the Blender version and the zip.
+
 BLENDER_USER_RESOURCES is set here, before anything imports bpy, so no test touches the real
 Blender configuration; each test starts from read_homefile(use_empty=True), which keeps the
 extension enabled (read_factory_settings would not).
@@ -30,12 +35,21 @@ else:
     from addon_scenes import MODULE
 
 
+def pytest_report_header(config):
+    if bpy is None:
+        return "tests/blender: skipped, no bpy module"
+    return (f"tests/blender: Blender {bpy.app.version_string} (bpy module), zip: "
+            f"{os.environ.get('HEMILUX_ZIP') or 'built from this checkout by this bpy'}")
+
+
 @pytest.fixture(scope="session")
 def extension(tmp_path_factory):
     """The installed extension's package (bl_ext.user_default.hemilux), from the zip in
     $HEMILUX_ZIP (CI tests the artefact it built) or from a fresh build of this checkout."""
     zip_path = os.environ.get("HEMILUX_ZIP")
-    if not zip_path:
+    if zip_path:
+        assert os.path.isfile(zip_path), f"HEMILUX_ZIP={zip_path}: no such file"
+    else:
         sys.path.insert(0, str(ROOT / "tools"))
         import build_extension
 
@@ -43,7 +57,10 @@ def extension(tmp_path_factory):
     ret = bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo="user_default",
                                                    enable_on_install=True)
     assert ret == {"FINISHED"}
-    return importlib.import_module(MODULE)
+    module = importlib.import_module(MODULE)
+    # the code under test is the installed copy, not this checkout (which is on sys.path too)
+    assert Path(module.__file__).resolve().is_relative_to(Path(_USER).resolve()), module.__file__
+    return module
 
 
 @pytest.fixture(autouse=True)
