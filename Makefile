@@ -13,7 +13,7 @@ VENV42 := .venv-bpy42
 PY42 := $(VENV42)/bin/python
 BATCH_OUT := out/ci
 
-.PHONY: demo test test-solver test-numpy2 test-bpy42 extension bench clean
+.PHONY: demo test test-solver test-numpy2 test-bpy42 extension blend-scenes bench clean
 
 $(VENV)/.installed: requirements.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -54,6 +54,10 @@ test-bpy42: $(VENV42)/.installed extension
 	$(PY42) tools/build_extension.py validate
 	$(PY42) tools/build_extension.py validate $(ZIP)
 	HEMILUX_ZIP=$(ZIP) HEMILUX_BATCH_OUT=$(BATCH_OUT)/bpy-4.2 $(PY42) -m pytest -q -p no:cacheprovider tests/blender
+
+# the bundled .blend files are written by Blender 4.2, so that every supported version opens them
+blend-scenes: $(VENV42)/.installed
+	$(PY42) blend_scenes/make_blend_scenes.py
 
 test-solver: $(VENV)/.installed
 	$(PY) -m pytest --ignore=tests/blender

@@ -10,6 +10,7 @@ from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProp
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
 from ..solver import METHODS
+from . import compat
 from .colour import COLOUR_MAPS
 
 ROLES = [
@@ -35,9 +36,7 @@ UNITS = [("LUX", "lux", "Illuminance in lux; lamp flux in lumens"),
          ("W_M2", "W/m\u00b2", "Irradiance in W/m\u00b2; lamp flux in watts")]
 UNIT_TEXT = {"LUX": "lux", "W_M2": "W/m2"}            # as the solver and the files spell them
 ATTRIBUTE = {"LUX": "illuminance_lux", "W_M2": "irradiance_w_m2"}
-# Blender 4.5+ wants "//" paths declared (it warns otherwise); 4.2 does not know the option.
-_BLEND_RELATIVE = ({"PATH_SUPPORTS_BLEND_RELATIVE"}
-                   if "is_path_supports_blend_relative" in bpy.types.Property.bl_rna.properties else set())
+_BLEND_RELATIVE = compat.BLEND_RELATIVE_PATH  # "//" paths: an option 4.2 does not know
 
 
 class HemiluxObjectProps(bpy.types.PropertyGroup):

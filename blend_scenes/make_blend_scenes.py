@@ -1,15 +1,20 @@
 """Write the bundled .blend scenes, roles set, ready for Compute Illuminance or the batch command.
 
-    .venv-42/bin/python blend_scenes/make_blend_scenes.py   (needs the bpy module)
+    make blend-scenes        (= .venv-bpy42/bin/python blend_scenes/make_blend_scenes.py)
 
-Run it with the oldest Blender the extension supports, bpy 4.2 (python3.11 -m venv .venv-42 &&
-.venv-42/bin/pip install bpy==4.2.23 "numpy<2"): Blender 4.2 cannot read a .blend saved by 5.0
-("not a blend file"), while 5.0 reads 4.2's files. The committed files were written by 4.2.23.
+It must run with the oldest Blender the extension supports, bpy 4.2 (the .venv-bpy42 environment
+that `make test` creates from requirements-bpy42.txt): Blender 4.2 cannot read a .blend saved by
+5.0 ("not a blend file"), while 5.0 reads 4.2's files. It refuses any other version. The committed
+files were written by 4.2.23; tests/blender/test_blend_files.py checks that each says 4.2 and opens.
 
 spiral_desk.blend  a spiral CFL (1200 lm) with its ballast housing (occluder), 0.5 m above the
                    centre of a 1.0 x 0.6 m desk (receiver, 5 cm patches)
 stick_room.blend   a 3U stick CFL (900 lm) with its housing hanging in a 3 x 3 x 2.7 m room whose
                    floor, ceiling and four walls are receivers (25 cm patches)
+tests/blender/materials_4_2.blend
+                   materials as 4.2 stores them (nodes off with and without a tree, Principled,
+                   RGB node, texture, Diffuse, Emission), for addon/compat.py's tests: 5.0
+                   converts the nodes-off ones on load
 
 The lamp meshes come from solver/lamps.py (metres, lamp axis z, base up). Files are saved
 compressed; each is well under 1 MB.
@@ -108,8 +113,11 @@ def camera(location, target):
     bpy.context.scene.camera = cam
 
 
-def save(name):
-    path = os.path.join(HERE, name)
+OUT_DIR = HERE
+
+
+def save(name, folder=None):
+    path = os.path.join(folder or OUT_DIR, name)
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
     print(f"{path}: {os.path.getsize(path) / 1e6:.2f} MB")
 
@@ -143,16 +151,73 @@ def stick_room():
     save("stick_room.blend")
 
 
-def main():
-    if bpy.app.version >= (4, 3, 0):
-        print(f"warning: bpy {bpy.app.version_string} writes files that Blender 4.2 cannot open; "
-              f"use bpy 4.2 for the files you commit", file=sys.stderr)
+# name: (base colour set in the tree, viewport colour, how the material is built); the expected
+# colours are restated in tests/blender/test_compat.py
+LEGACY_MATERIALS = {
+    "Nodes off": (None, (0.8, 0.2, 0.1), "nodes off"),
+    "Nodes off, tree kept": ((0.1, 0.5, 0.9), (0.3, 0.3, 0.3), "nodes off"),
+    "Principled": ((0.2, 0.4, 0.6), (0.8, 0.8, 0.8), "principled"),
+    "RGB node": ((0.9, 0.9, 0.9), (0.8, 0.8, 0.8), "rgb"),
+    "Texture": ((0.6, 0.6, 0.6), (0.5, 0.5, 0.5), "texture"),
+    "Diffuse BSDF": ((0.7, 0.6, 0.5), (0.8, 0.8, 0.8), "diffuse"),
+    "Emission": (None, (0.4, 0.4, 0.4), "emission"),
+}
+
+
+def legacy_materials():
+    """tests/blender/materials_4_2.blend: one material per case, built the 4.2 way (use_nodes)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    for name, (base, viewport, kind) in LEGACY_MATERIALS.items():
+        m = bpy.data.materials.new(name)
+        m.use_fake_user = True
+        m.diffuse_color = (*viewport, 1.0)
+        if base is None and kind == "nodes off":
+            continue                                     # never had a tree
+        m.use_nodes = True                               # 4.2: creates Principled BSDF + output
+        nodes, links = m.node_tree.nodes, m.node_tree.links
+        principled = nodes["Principled BSDF"]
+        out = nodes["Material Output"]
+        if base is not None:
+            principled.inputs["Base Color"].default_value = (*base, 1.0)
+        if kind == "nodes off":
+            m.use_nodes = False                          # the tree stays in the file, unused
+        elif kind == "rgb":
+            rgb = nodes.new("ShaderNodeRGB")
+            rgb.outputs[0].default_value = (0.05, 0.5, 0.25, 1.0)
+            links.new(rgb.outputs[0], principled.inputs["Base Color"])
+        elif kind == "texture":
+            links.new(nodes.new("ShaderNodeTexImage").outputs["Color"], principled.inputs["Base Color"])
+        elif kind in ("diffuse", "emission"):
+            nodes.remove(principled)
+            shader = nodes.new("ShaderNodeBsdfDiffuse" if kind == "diffuse" else "ShaderNodeEmission")
+            if kind == "diffuse":
+                shader.inputs["Color"].default_value = (*base, 1.0)
+            links.new(shader.outputs[0], out.inputs["Surface"])
+    save("materials_4_2.blend", os.path.join(ROOT, "tests", "blender") if OUT_DIR == HERE else None)
+
+
+def main(argv=None):
+    global OUT_DIR
+    import argparse
+
+    p = argparse.ArgumentParser(prog="make_blend_scenes.py", description=__doc__.split("\n")[0])
+    p.add_argument("--out-dir", help="write every file here instead of their places in the repository")
+    a = p.parse_args(argv)
+    if bpy.app.version[:2] != (4, 2):
+        print(f"error: bpy {bpy.app.version_string} writes files that Blender 4.2 cannot open; "
+              f"run this with bpy 4.2 (make blend-scenes)", file=sys.stderr)
+        return 2
+    if a.out_dir:
+        OUT_DIR = os.path.abspath(a.out_dir)
+        os.makedirs(OUT_DIR, exist_ok=True)
     # Object.hemilux and Scene.hemilux come from the extension, built from this checkout and
     # installed in a temporary user folder; the .blend files store them as plain ID properties.
     install_extension(os.path.join(_TMP.name, "dist"))
     spiral_desk()
     stick_room()
+    legacy_materials()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
