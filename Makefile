@@ -50,7 +50,8 @@ test: $(VENV)/.installed $(VENV2)/.installed $(VENV42)/.installed extension
 
 # Blender 4.2 LTS: the same zip validated by 4.2's extension tool, then tests/blender only
 # (the solver tests do not depend on Blender)
-test-bpy42: $(VENV42)/.installed extension
+test-bpy42: $(VENV42)/.installed
+	test -f $(ZIP) || $(MAKE) --no-print-directory extension
 	$(PY42) tools/build_extension.py validate
 	$(PY42) tools/build_extension.py validate $(ZIP)
 	HEMILUX_ZIP=$(ZIP) HEMILUX_BATCH_OUT=$(BATCH_OUT)/bpy-4.2 $(PY42) -m pytest -q -p no:cacheprovider tests/blender
