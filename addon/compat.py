@@ -39,7 +39,9 @@ NODES_ALWAYS = bpy.app.version >= (5, 0, 0)
 # (.212674 .715151 .072175) and 5.0.1 (.212639 .715169 .072193), and a reflectance must not
 # depend on the Blender version.
 LUMINANCE_RGB = (0.2126, 0.7152, 0.0722)
-DEFAULT_COLOUR = (0.8, 0.8, 0.8)  # an object without a material renders this grey
+# The base colour of an object without a material (4.2 shades it with a 0.8 grey diffuse, 5.0 with
+# a Principled BSDF of base colour 0.8: Cycles DIFFUSE/COLOR bakes of 0.8 and 0.77).
+DEFAULT_COLOUR = (0.8, 0.8, 0.8)
 
 # StringProperty options for paths that may be "//"-relative: 4.5+ wants them declared (it warns
 # otherwise), 4.2 does not know the option.
@@ -67,12 +69,12 @@ def ensure_nodes(material):
     return material.node_tree
 
 
-def new_material(name: str, base_colour=(0.8, 0.8, 0.8)):
+def new_material(name: str, rgb=(0.8, 0.8, 0.8)):
     """A new material whose Principled BSDF has this linear base colour, the same on both versions."""
     material = bpy.data.materials.new(name)
-    material.diffuse_color = (*base_colour, 1.0)  # the viewport colour, kept consistent
+    material.diffuse_color = (*rgb, 1.0)  # the viewport colour, kept consistent
     principled = surface_shader(material, tree=ensure_nodes(material))
-    principled.inputs["Base Color"].default_value = (*base_colour, 1.0)
+    principled.inputs["Base Color"].default_value = (*rgb, 1.0)
     return material
 
 

@@ -16,6 +16,7 @@ import os
 import shutil
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -42,6 +43,13 @@ def pytest_report_header(config):
             f"{os.environ.get('HEMILUX_ZIP') or 'built from this checkout by this bpy'}")
 
 
+def _stale_members(zip_path):
+    """The zip's Python files whose text differs from this checkout's (or that it no longer has)."""
+    with zipfile.ZipFile(zip_path) as z:
+        return [n for n in z.namelist() if n.endswith(".py")
+                and (not (ROOT / n).is_file() or z.read(n) != (ROOT / n).read_bytes())]
+
+
 @pytest.fixture(scope="session")
 def extension(tmp_path_factory):
     """The installed extension's package (bl_ext.user_default.hemilux), from the zip in
@@ -49,6 +57,8 @@ def extension(tmp_path_factory):
     zip_path = os.environ.get("HEMILUX_ZIP")
     if zip_path:
         assert os.path.isfile(zip_path), f"HEMILUX_ZIP={zip_path}: no such file"
+        stale = _stale_members(zip_path)
+        assert not stale, f"HEMILUX_ZIP={zip_path} is older than this checkout ({stale[:3]}): rebuild it"
     else:
         sys.path.insert(0, str(ROOT / "tools"))
         import build_extension
