@@ -18,6 +18,10 @@ Differences found by dumping the RNA of both versions and by trying each behavio
   with 'IMAGE', 'OPEN_EXR_MULTILAYER' only with 'MULTI_LAYER_IMAGE' (4.2 offers both formats at
   once); `Image.save()` gained `save_copy` in 5.0. A float image made with `is_data=True` saves
   exact values in both (`save()` and `save_render()`).
+* Bundled Python modules: in module mode (pip bpy) Blender's OpenImageIO is importable only after
+  `bpy.utils.expose_bundled_modules()`, new in 5.0; the 4.2 wheel ships no OpenImageIO Python
+  module at all, so EXR files need the OpenEXR wheel there (the Blender binaries have OIIO on
+  sys.path in both versions).
 * Lights: `exposure`, `normalize`, `temperature` and `use_temperature` are new in 5.0.
 * Properties: the option 'PATH_SUPPORTS_BLEND_RELATIVE' (from 4.5) is unknown to 4.2.
 * Not different (checked): the extension tool `bl_pkg/cli/blender_ext.py` (the same sub-commands
@@ -155,3 +159,11 @@ def light_power_w(light) -> float:
     if not getattr(light, "normalize", True):
         raise ValueError(f"{light.name}: turn the light's Normalize option on")
     return float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+
+
+def expose_bundled_modules() -> None:
+    """Make Blender's bundled OpenImageIO (and OpenColorIO, MaterialX, ...) importable under pip
+    bpy 5.0; nothing to do on 4.2 (none shipped) or in a Blender binary (already on sys.path)."""
+    expose = getattr(bpy.utils, "expose_bundled_modules", None)
+    if expose is not None:
+        expose()

@@ -190,3 +190,11 @@ def test_blend_relative_path_option(compat, extension):
         assert prop.is_path_supports_blend_relative
     else:
         assert compat.BLEND_RELATIVE_PATH == set()
+
+
+def test_expose_bundled_modules(compat):
+    import importlib.util
+
+    compat.expose_bundled_modules()
+    shipped = hasattr(bpy.utils, "expose_bundled_modules")  # 5.0; the 4.2 wheel has no OIIO module
+    assert (importlib.util.find_spec("OpenImageIO") is not None) == shipped
