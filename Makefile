@@ -41,6 +41,7 @@ extension: $(VENV)/.installed
 # scene's batch run on 5.0 (tests/blender/test_bundled_batch.py) leaves its outputs in
 # $(BATCH_OUT)/bpy-5.0, which the run on 4.2 must reproduce exactly
 test: $(VENV)/.installed $(VENV2)/.installed $(VENV42)/.installed extension
+	sh tools/install_test_libs.sh
 	rm -rf $(BATCH_OUT)
 	$(PY) tools/build_extension.py validate $(ZIP)
 	HEMILUX_ZIP=$(ZIP) HEMILUX_BATCH_OUT=$(BATCH_OUT)/bpy-5.0 $(PY) -m pytest
@@ -61,6 +62,7 @@ blend-scenes: $(VENV42)/.installed
 	$(PY42) blend_scenes/make_blend_scenes.py
 
 test-solver: $(VENV)/.installed
+	sh tools/install_test_libs.sh
 	$(PY) -m pytest --ignore=tests/blender
 
 $(VENV)/.bench: $(VENV)/.installed
