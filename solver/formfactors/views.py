@@ -174,17 +174,43 @@ def _active_pairs(points, normals, ctx):
     return mask, front & above[:, :te]
 
 
+def distance_bound(points: np.ndarray, ctx, first: int = 0, active=None) -> np.ndarray:
+    """Lower bound of the distance from each receiver to the nearest triangle, over the triangles
+    from index `first` on (where `active` (R, T - first) is True; none: inf). The bound per
+    triangle is the larger of its plane's distance and the distance to its bounding sphere."""
+    pl, sp = ctx.all_planes[first:], ctx.all_spheres[first:]
+    plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
+    ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
+    lower = np.maximum(plane, ball)
+    if active is not None:
+        lower = np.where(active, lower, np.inf)
+    return lower.min(axis=1) if lower.shape[1] else np.full(len(points), np.inf)
+
+
 def hemicube_near(points: np.ndarray, ctx) -> np.ndarray:
     """Near-plane distance per receiver: 1e-6 lamp radii, or half a lower bound of the distance to
     the nearest triangle when the receiver is closer than that, so that a
     receiver almost touching the lamp does not clip away the surface in front of it (down to 1e-30
-    radii: closer is "on the surface", where every method gives the edge-on answer). The bound per
-    triangle is the larger of its plane's distance and the distance to its bounding sphere."""
-    pl, sp = ctx.all_planes, ctx.all_spheres
-    plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
-    ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
-    lower = np.maximum(plane, ball).min(axis=1)
-    return np.clip(0.5 * lower, 1e-30 * ctx.radius, ctx.near)
+    radii: closer is "on the surface", where every method gives the edge-on answer). Half the bound
+    also keeps every pixel's ray: a point with w < d / 2 at distance d is more than 60 degrees off
+    the face's axis, outside the face (whose corners are at 54.7 degrees)."""
+    return np.clip(0.5 * distance_bound(points, ctx), 1e-30 * ctx.radius, ctx.near)
+
+
+def focused_near(points: np.ndarray, ctx, mask: np.ndarray) -> np.ndarray:
+    """Near-plane distance per focused view: half the distance to the lamp's bounding sphere (the
+    lamp is all beyond it), and, with occluders, at most half the lower bound of the distance to
+    the nearest active occluder triangle (issue 13: a plate near the receiver was clipped away).
+    A point with w < d / 2 at distance d is more than 60 degrees off the view axis, outside the
+    lamp's cone (at most 30 degrees half-angle beyond FOCUS_MIN_DISTANCE radii), so what the plane
+    drops cannot hide the lamp. Without occluders nothing is computed (the lamp-only speed)."""
+    dist = np.linalg.norm(points - ctx.centre, axis=1)
+    near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))
+    te = ctx.n_emit
+    if len(ctx.all_tri_idx) > te:
+        occ = 0.5 * distance_bound(points, ctx, te, mask[:, te:])
+        near = np.minimum(near, np.maximum(occ, 1e-30 * ctx.radius))
+    return near
 
 
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
@@ -217,8 +243,7 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
             cos_num = x * a[v, 0] + y * a[v, 1] + a[v, 2]
             return np.maximum(cos_num, 0.0) * (views.dx[v] * views.dy[v] / np.pi) / (1 + x * x + y * y) ** 2
 
-        dist = np.linalg.norm(points - ctx.centre, axis=1)
-        near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))  # per view: the lamp is all beyond it
+        near = focused_near(points, ctx, mask)
     vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
     pair_view, pair_tri = np.nonzero(vmask)
     stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
