@@ -221,6 +221,22 @@ def _frame(normal):
     return n, u, np.cross(n, u)
 
 
+def emitter_seen(point, dirs, vertices, triangles, emit_mask=None, t_min=None):
+    """(N,) bool: the ray point + t d (t > t_min) first meets an emitting triangle from its front
+    side; any other nearest hit (a non-emitting occluder, either side, or an emitter's back) blocks.
+    The visibility of form_factor_mc, for caller-chosen directions (e.g. hemicube pixel centres)."""
+    p = np.asarray(point, dtype=np.float64)
+    d = np.asarray(dirs, dtype=np.float64)
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    if t_min is None:
+        t_min = 1e-9 * _scale(vertices, p)
+    tri, _, front = _nearest_hits(p, d, vertices, triangles, t_min, np.inf)
+    em = np.ones(len(np.asarray(triangles)), dtype=bool) if emit_mask is None else np.asarray(emit_mask, bool)
+    seen = (tri >= 0) & front
+    seen[seen] = em[tri[seen]]
+    return seen
+
+
 # -----------------------------------------------------------------------------------------------------
 # Malley's method
 # -----------------------------------------------------------------------------------------------------
