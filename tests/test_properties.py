@@ -397,3 +397,82 @@ def test_hemicube_error_falls_with_resolution(case):
         bounds.append(outline_bound(q, p[0], z[0], n_res) + 1e-12)
     assert all(e <= b for e, b in zip(errors, bounds)), (errors, bounds)
     assert bounds[2] < bounds[1] < bounds[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# occluders (issue 13): they only lower a form factor, and only where they are in the way
+# ---------------------------------------------------------------------------------------------
+
+def _perp(u, w):
+    """w minus its component along the unit vector u."""
+    return w - (w @ u) * u
+
+
+@st.composite
+def occluded_scenes(draw):
+    """A random scene (scenes()) and one occluder triangle placed for its first receiver p, with u
+    the unit vector from p to the lamp's bounding sphere (centre c = the vertices' mean, radius R =
+    the farthest vertex; any sphere holding the lamp will do), d = |c - p| > R, sin(a) = R / d:
+    - blocking: perpendicular to u at s = t (d - R), t in [1e-3, 1 - 1e-3] (from next to the
+      receiver to next to the lamp: the occluder distance), an equilateral triangle of inradius
+      1.05 s tan(a) around the axis, turned by a random angle in its plane: every ray from p to a
+      lamp point (u-component >= d - R > s) crosses it inside the cone: F = 0 exactly;
+    - anywhere: three random corners within 3 of p: F can only drop;
+    - below: every corner strictly below p's horizon (n . (x - p) <= -0.05): nothing changes;
+    - behind: every corner at u-component >= d + R + 0.05, farther than any lamp point;
+    - beside: every corner in the half-space (x - p) . m >= 0.05 with m at 90 + a + margin degrees
+      from u, which the cone to the sphere (half-angle a) meets only at p: off the line of sight.
+    Only receiver 0 is placed for; the other three are checked for "only lowers"."""
+    v, t, pts, nrm = draw(scenes())
+    c = v.mean(0)
+    r = np.linalg.norm(v - c, axis=1).max()
+    p, n = pts[0], nrm[0]
+    d = np.linalg.norm(c - p)
+    assume(d > 1.05 * r)
+    u = (c - p) / d
+    alpha = np.arcsin(r / d)
+    mode = draw(st.sampled_from(["blocking", "anywhere", "below", "behind", "beside"]))
+    w = [draw(vectors(-3, 3)) for _ in range(3)]
+    if mode == "blocking":
+        frac = draw(st.floats(1e-3, 1 - 1e-3))
+        s = frac * (d - r)
+        rho = 1.05 * s * np.tan(alpha)
+        e1 = unit(_perp(u, draw(directions())))
+        assume(np.isfinite(e1).all())
+        e2 = np.cross(u, e1)
+        phi = draw(st.floats(0, 2 * np.pi)) + np.array([0, 2, 4]) * np.pi / 3
+        occ = p + s * u + 2 * rho * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    elif mode == "anywhere":
+        occ = p + np.array(w)
+    elif mode == "below":
+        occ = np.array([p + _perp(n, wk) - (0.05 + abs(wk[0])) * n for wk in w])
+    elif mode == "behind":
+        occ = np.array([p + _perp(u, wk) + (d + r + 0.05 + abs(wk[0])) * u for wk in w])
+    else:
+        beta = draw(st.floats(0, 1)) * (0.5 * np.pi - alpha - 0.05)
+        e = unit(_perp(u, draw(directions())))
+        assume(np.isfinite(e).all() and 0.5 * np.pi - alpha > 0.1)
+        m = -np.cos(beta) * u + np.sin(beta) * e
+        occ = np.array([p + _perp(m, wk) + (0.05 + abs(wk[0])) * m for wk in w])
+    cr = np.linalg.norm(np.cross(occ[1] - occ[0], occ[2] - occ[0]))
+    assume(cr > 1e-3 * max(np.linalg.norm(occ - np.roll(occ, 1, 0), axis=1).max() ** 2, 1e-12))
+    return v, t, pts, nrm, occ, mode
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(occluded_scenes())
+def test_an_occluder_only_lowers_and_only_where_it_is_in_the_way(case):
+    """Per (receiver, lamp triangle): with the occluder <= without (a pixel can only be lost to it;
+    1e-12 relative for hybrid's ratio of sums), = 0 for receiver 0 when it blocks the whole cone,
+    and bit for bit unchanged there when it is below the horizon, behind the lamp or beside."""
+    v, t, pts, nrm, occ, mode = case
+    em = mesh(v, t)
+    oc = solver.mesh_from_arrays(occ, np.array([[0, 1, 2]]), name="occluder")[0]
+    for method in PROJECTED:
+        free = ff(method, em, pts, nrm).matrix
+        got = ff(method, em, pts, nrm, occluders=[oc]).matrix
+        assert (got <= free * (1 + 1e-12) + 1e-300).all(), (method, mode, (got - free).max())
+        if mode == "blocking":
+            assert (got[0] == 0).all(), (method, got[0].sum(), free[0].sum())
+        elif mode != "anywhere":
+            np.testing.assert_array_equal(got[0], free[0], err_msg=f"{method} {mode}")
