@@ -266,3 +266,28 @@ def test_issue_13_spiral_over_a_floor_with_a_plate(spiral, method):
         assert off.any()
         lit = solver.compute_irradiance(spiral, beside, nrm, flux_lm=900.0, method=method, occluders=[plate])
         np.testing.assert_array_equal(lit.irradiance[off], free[off], err_msg=f"{method} plate at {z} m")
+
+
+@pytest.mark.parametrize("method", ("hybrid", "focused", "hemicube"))
+def test_receiver_inside_a_closed_box_near_the_spiral(spiral, method):
+    """Receivers 1.2-1.95 lamp radii from the spiral's centre (so focused and hybrid use their hemicube)
+    with random normals, each inside a closed 0.4 mm box: F = 0 exactly. Regression for hybrid:
+    a lamp triangle too small to cover a pixel centre whose centroid is below the horizon is in no
+    hemicube face, and its visibility defaulted to 1 whatever hid it (up to 0.3 % of the unoccluded
+    F leaked through the box at these points); it is now a ray test against the occluders."""
+    from solver.mesh import bounding_sphere
+    c, r = bounding_sphere(spiral.vertices)
+    rng = np.random.default_rng(1)
+    pts = c + rng.normal(size=(40, 3)) * r * 0.9
+    dist = np.linalg.norm(pts - c, axis=1) / r
+    pts = pts[(dist > 1.2) & (dist < 1.95)]
+    nrm = rng.normal(size=(len(pts), 3))
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    for p, n in zip(pts, nrm):
+        d = 2e-4
+        box = solver.mesh_from_arrays(*box_arrays(*(p[0] - d, p[0] + d), *(p[1] - d, p[1] + d),
+                                                  *(p[2] - d, p[2] + d)), name="box")[0]
+        r_ = solver.compute_irradiance(spiral, p[None], n[None], exitance_w_m2=1.0, method=method,
+                                       occluders=[box])
+        assert method == "hemicube" or r_.decisions["hemicube_receivers"] == 1
+        assert r_.irradiance[0] == 0, (method, p, n, r_.irradiance)

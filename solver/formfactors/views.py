@@ -213,6 +213,43 @@ def focused_near(points: np.ndarray, ctx, mask: np.ndarray) -> np.ndarray:
     return near
 
 
+PROBE_BUDGET = 2_000_000  # (probe, occluder triangle) ray tests at once
+
+
+def _probe_unblocked(points, normals, ctx, tri):
+    """1.0 where no occluder triangle cuts the segment from each receiver to a point of its emitter
+    triangle above the receiver's horizon, else 0.0 (hybrid, for a triangle that covers no pixel
+    centre and whose centroid is below the horizon, so in no hemicube face: its visibility would
+    otherwise default to 1 whatever hides it). The point: halfway between the horizon and the
+    highest corner on the segment from the centroid to that corner (inside the triangle). Ray test:
+    Moller & Trumbore 1997, hits with 1e-9 < t < 1 - 1e-9."""
+    c = ctx.emit_corners[tri] - points[:, None, :]  # (K, 3, 3) relative to the receiver
+    h = np.einsum("kij,kj->ki", c, normals)
+    top = np.take_along_axis(c, np.argmax(h, 1)[:, None, None], 1)[:, 0]
+    g, hg, ht = c.mean(1), h.mean(1), h.max(1)
+    s = 0.5 * (1.0 + np.clip(-hg / np.where(ht > hg, ht - hg, 1.0), 0.0, 1.0))
+    q = g + s[:, None] * (top - g)  # the probe, relative to the receiver
+    oc = ctx.all_vertices[ctx.all_tri_idx[ctx.n_emit:]]  # (T_o, 3, 3)
+    out = np.ones(len(tri))
+    step = max(1, PROBE_BUDGET // len(oc))
+    for k0 in range(0, len(tri), step):
+        k = slice(k0, k0 + step)
+        o = oc[None] - points[k, None, None, :]  # (k, T_o, 3, 3)
+        e1, e2, sv = o[:, :, 1] - o[:, :, 0], o[:, :, 2] - o[:, :, 0], -o[:, :, 0]
+        d = q[k, None, :]
+        pv = np.cross(d, e2)
+        det = (e1 * pv).sum(-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            u = (sv * pv).sum(-1) * inv
+            qv = np.cross(sv, e1)
+            v = (d * qv).sum(-1) * inv
+            t = (e2 * qv).sum(-1) * inv
+        hit = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9) & (t < 1 - 1e-9)
+        out[k] = np.where(hit.any(1), 0.0, 1.0)
+    return out
+
+
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
                            view: str) -> np.ndarray:
     """Form factors (R, T_emit) by rasterisation; view 'hemicube' or 'focused'."""
@@ -263,5 +300,9 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
         vis = np.where(inw > 0, win / np.where(inw > 0, inw, 1.0),
                        np.where(inn > 0, winn / np.where(inn > 0, inn, 1.0),
                                 np.where(cen >= 0, cen, 1).astype(np.float64)))
+    lost = front & (inn == 0) & (cen < 0)  # no pixel centre, centroid in no view: below the horizon
+    if len(ctx.all_tri_idx) > te and lost.any():
+        ri, ti = np.nonzero(lost)
+        vis[ri, ti] = _probe_unblocked(points[ri], normals[ri], ctx, ti)
     fa = point_triangle_form_factors(points, normals, ctx.emit_corners, ctx.emit_normals)
     return np.where(front, fa * vis, 0.0)
