@@ -459,6 +459,11 @@ def occluded_scenes(draw):
     return v, t, pts, nrm, occ, mode
 
 
+# Hypothesis draws receiver normals such as (0, 1, 1.1e-308): a vertex's w in a face is then
+# subnormal, and raster.py's per-vertex projection 1 / w overflows (a RuntimeWarning). That value is
+# used only by pairs wholly beyond the near plane, which such a vertex is not; the outputs are
+# checked finite (ff) and the warning is silenced here.
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @settings(max_examples=60, **SETTINGS)
 @given(occluded_scenes())
 def test_an_occluder_only_lowers_and_only_where_it_is_in_the_way(case):
