@@ -291,3 +291,24 @@ def test_receiver_inside_a_closed_box_near_the_spiral(spiral, method):
                                        occluders=[box])
         assert method == "hemicube" or r_.decisions["hemicube_receivers"] == 1
         assert r_.irradiance[0] == 0, (method, p, n, r_.irradiance)
+
+
+@pytest.mark.parametrize("method,n", METHODS)
+def test_receivers_at_the_foot_of_an_occluding_wall(method, n):
+    """Floor points on the plane of an occluding wall 0.2 m beside the lamp (H = 0.5 m), the wall
+    from the floor to 0.3 m above the lamp: on its plane up to rounding (the scene turned by THETA,
+    so the rounding is not zero) a receiver is edge-on to the wall, which hides nothing: the
+    unoccluded value bit for bit (the focused near plane once followed such a wall down to w ~
+    1e-16 and its projection was noise: 0 to 0.54 of the light); 1e-9 m on the lamp's side the same;
+    1e-6 m behind it (the lamp beyond the wall): 0."""
+    H, xw = 0.5, 0.2
+    wall = mesh(np.array([[xw, -1, 0], [xw, 1, 0], [xw, 1, H + 0.3], [xw, -1, H + 0.3]]),
+                [[0, 1, 2], [0, 2, 3]], "wall")
+    ys = np.array([-0.3, -0.05, 0.0, 0.12, 0.4])
+    for dx, expect in ((0.0, "free"), (-1e-9, "free"), (1e-6, "dark")):
+        pts = np.column_stack([np.full(len(ys), xw + dx), ys, np.zeros(len(ys))])
+        got = ff(H, wall, pts, method, n).matrix
+        if expect == "free":
+            np.testing.assert_array_equal(got, unoccluded(H, pts, method, n).matrix, err_msg=f"{method} dx={dx}")
+        else:
+            assert (got == 0).all(), (method, got.sum(1))

@@ -174,16 +174,20 @@ def _active_pairs(points, normals, ctx):
     return mask, front & above[:, :te]
 
 
-def distance_bound(points: np.ndarray, ctx, first: int = 0, active=None) -> np.ndarray:
+def distance_bound(points: np.ndarray, ctx, first: int = 0, active=None, on_plane: float = 0.0) -> np.ndarray:
     """Lower bound of the distance from each receiver to the nearest triangle, over the triangles
-    from index `first` on (where `active` (R, T - first) is True; none: inf). The bound per
-    triangle is the larger of its plane's distance and the distance to its bounding sphere."""
+    from index `first` on (where `active` (R, T - first) is True, and, with on_plane > 0, whose
+    plane is farther than on_plane x the triangle's reach (centre distance + radius) from the
+    receiver; none: inf). The bound per triangle is the larger of its plane's distance and the
+    distance to its bounding sphere."""
     pl, sp = ctx.all_planes[first:], ctx.all_spheres[first:]
     plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
-    ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
-    lower = np.maximum(plane, ball)
+    centre = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1))
+    lower = np.maximum(plane, centre - sp[None, :, 3])
     if active is not None:
         lower = np.where(active, lower, np.inf)
+    if on_plane > 0:
+        lower = np.where(plane > on_plane * (centre + sp[None, :, 3]), lower, np.inf)
     return lower.min(axis=1) if lower.shape[1] else np.full(len(points), np.inf)
 
 
@@ -197,18 +201,26 @@ def hemicube_near(points: np.ndarray, ctx) -> np.ndarray:
     return np.clip(0.5 * distance_bound(points, ctx), 1e-30 * ctx.radius, ctx.near)
 
 
+ON_PLANE = 1e-10  # focused view: a receiver this close (relative) to an occluder's plane is on it
+
+
 def focused_near(points: np.ndarray, ctx, mask: np.ndarray) -> np.ndarray:
     """Near-plane distance per focused view: half the distance to the lamp's bounding sphere (the
     lamp is all beyond it), and, with occluders, at most half the lower bound of the distance to
     the nearest active occluder triangle (issue 13: a plate near the receiver was clipped away).
     A point with w < d / 2 at distance d is more than 60 degrees off the view axis, outside the
     lamp's cone (at most 30 degrees half-angle beyond FOCUS_MIN_DISTANCE radii), so what the plane
-    drops cannot hide the lamp. Without occluders nothing is computed (the lamp-only speed)."""
+    drops cannot hide the lamp. Without occluders nothing is computed (the lamp-only speed).
+    A receiver within ON_PLANE of an occluder triangle's reach from its plane counts as on that
+    plane (edge-on: it does not pull the near plane in): closer, a plane through the receiver up to
+    rounding would be clipped at w ~ 1e-16 and its projection would be noise (a floor point at the
+    foot of an occluding wall lost half its light); at ON_PLANE the projected directions are still
+    good to 1e-16 / ON_PLANE = 1e-6 rad."""
     dist = np.linalg.norm(points - ctx.centre, axis=1)
     near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))
     te = ctx.n_emit
     if len(ctx.all_tri_idx) > te:
-        occ = 0.5 * distance_bound(points, ctx, te, mask[:, te:])
+        occ = 0.5 * distance_bound(points, ctx, te, mask[:, te:], ON_PLANE)
         near = np.minimum(near, np.maximum(occ, 1e-30 * ctx.radius))
     return near
 
