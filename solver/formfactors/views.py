@@ -174,17 +174,92 @@ def _active_pairs(points, normals, ctx):
     return mask, front & above[:, :te]
 
 
+def distance_bound(points: np.ndarray, ctx, first: int = 0, active=None, on_plane: float = 0.0) -> np.ndarray:
+    """Lower bound of the distance from each receiver to the nearest triangle, over the triangles
+    from index `first` on (where `active` (R, T - first) is True, and, with on_plane > 0, whose
+    plane is farther than on_plane x the triangle's reach (centre distance + radius) from the
+    receiver; none: inf). The bound per triangle is the larger of its plane's distance and the
+    distance to its bounding sphere."""
+    pl, sp = ctx.all_planes[first:], ctx.all_spheres[first:]
+    plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
+    centre = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1))
+    lower = np.maximum(plane, centre - sp[None, :, 3])
+    if active is not None:
+        lower = np.where(active, lower, np.inf)
+    if on_plane > 0:
+        lower = np.where(plane > on_plane * (centre + sp[None, :, 3]), lower, np.inf)
+    return lower.min(axis=1) if lower.shape[1] else np.full(len(points), np.inf)
+
+
 def hemicube_near(points: np.ndarray, ctx) -> np.ndarray:
     """Near-plane distance per receiver: 1e-6 lamp radii, or half a lower bound of the distance to
     the nearest triangle when the receiver is closer than that, so that a
     receiver almost touching the lamp does not clip away the surface in front of it (down to 1e-30
-    radii: closer is "on the surface", where every method gives the edge-on answer). The bound per
-    triangle is the larger of its plane's distance and the distance to its bounding sphere."""
-    pl, sp = ctx.all_planes, ctx.all_spheres
-    plane = np.abs(points @ pl[:, :3].T - pl[:, 3][None, :])
-    ball = np.sqrt(((points[:, None, :] - sp[None, :, :3]) ** 2).sum(-1)) - sp[None, :, 3]
-    lower = np.maximum(plane, ball).min(axis=1)
-    return np.clip(0.5 * lower, 1e-30 * ctx.radius, ctx.near)
+    radii: closer is "on the surface", where every method gives the edge-on answer). Half the bound
+    also keeps every pixel's ray: a point with w < d / 2 at distance d is more than 60 degrees off
+    the face's axis, outside the face (whose corners are at 54.7 degrees)."""
+    return np.clip(0.5 * distance_bound(points, ctx), 1e-30 * ctx.radius, ctx.near)
+
+
+ON_PLANE = 1e-10  # focused view: a receiver this close (relative) to an occluder's plane is on it
+
+
+def focused_near(points: np.ndarray, ctx, mask: np.ndarray) -> np.ndarray:
+    """Near-plane distance per focused view: half the distance to the lamp's bounding sphere (the
+    lamp is all beyond it), and, with occluders, at most half the lower bound of the distance to
+    the nearest active occluder triangle (issue 13: a plate near the receiver was clipped away).
+    A point with w < d / 2 at distance d is more than 60 degrees off the view axis, outside the
+    lamp's cone (at most 30 degrees half-angle beyond FOCUS_MIN_DISTANCE radii), so what the plane
+    drops cannot hide the lamp. Without occluders nothing is computed (the lamp-only speed).
+    A receiver within ON_PLANE of an occluder triangle's reach from its plane counts as on that
+    plane (edge-on: it does not pull the near plane in): closer, a plane through the receiver up to
+    rounding would be clipped at w ~ 1e-16 and its projection would be noise (a floor point at the
+    foot of an occluding wall lost half its light); at ON_PLANE the projected directions are still
+    good to 1e-16 / ON_PLANE = 1e-6 rad."""
+    dist = np.linalg.norm(points - ctx.centre, axis=1)
+    near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))
+    te = ctx.n_emit
+    if len(ctx.all_tri_idx) > te:
+        occ = 0.5 * distance_bound(points, ctx, te, mask[:, te:], ON_PLANE)
+        near = np.minimum(near, np.maximum(occ, 1e-30 * ctx.radius))
+    return near
+
+
+PROBE_BUDGET = 2_000_000  # (probe, occluder triangle) ray tests at once
+
+
+def _probe_unblocked(points, normals, ctx, tri):
+    """1.0 where no occluder triangle cuts the segment from each receiver to a point of its emitter
+    triangle above the receiver's horizon, else 0.0 (hybrid, for a triangle that covers no pixel
+    centre and whose centroid is below the horizon, so in no hemicube face: its visibility would
+    otherwise default to 1 whatever hides it). The point: halfway between the horizon and the
+    highest corner on the segment from the centroid to that corner (inside the triangle). Ray test:
+    Moller & Trumbore 1997, hits with 1e-9 < t < 1 - 1e-9."""
+    c = ctx.emit_corners[tri] - points[:, None, :]  # (K, 3, 3) relative to the receiver
+    h = np.einsum("kij,kj->ki", c, normals)
+    top = np.take_along_axis(c, np.argmax(h, 1)[:, None, None], 1)[:, 0]
+    g, hg, ht = c.mean(1), h.mean(1), h.max(1)
+    s = 0.5 * (1.0 + np.clip(-hg / np.where(ht > hg, ht - hg, 1.0), 0.0, 1.0))
+    q = g + s[:, None] * (top - g)  # the probe, relative to the receiver
+    oc = ctx.all_vertices[ctx.all_tri_idx[ctx.n_emit:]]  # (T_o, 3, 3)
+    out = np.ones(len(tri))
+    step = max(1, PROBE_BUDGET // len(oc))
+    for k0 in range(0, len(tri), step):
+        k = slice(k0, k0 + step)
+        o = oc[None] - points[k, None, None, :]  # (k, T_o, 3, 3)
+        e1, e2, sv = o[:, :, 1] - o[:, :, 0], o[:, :, 2] - o[:, :, 0], -o[:, :, 0]
+        d = q[k, None, :]
+        pv = np.cross(d, e2)
+        det = (e1 * pv).sum(-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            u = (sv * pv).sum(-1) * inv
+            qv = np.cross(sv, e1)
+            v = (d * qv).sum(-1) * inv
+            t = (e2 * qv).sum(-1) * inv
+        hit = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9) & (t < 1 - 1e-9)
+        out[k] = np.where(hit.any(1), 0.0, 1.0)
+    return out
 
 
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
@@ -217,8 +292,7 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
             cos_num = x * a[v, 0] + y * a[v, 1] + a[v, 2]
             return np.maximum(cos_num, 0.0) * (views.dx[v] * views.dy[v] / np.pi) / (1 + x * x + y * y) ** 2
 
-        dist = np.linalg.norm(points - ctx.centre, axis=1)
-        near = np.maximum(ctx.near, 0.5 * (dist - ctx.radius))  # per view: the lamp is all beyond it
+        near = focused_near(points, ctx, mask)
     vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
     pair_view, pair_tri = np.nonzero(vmask)
     stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
@@ -238,5 +312,9 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
         vis = np.where(inw > 0, win / np.where(inw > 0, inw, 1.0),
                        np.where(inn > 0, winn / np.where(inn > 0, inn, 1.0),
                                 np.where(cen >= 0, cen, 1).astype(np.float64)))
+    lost = front & (inn == 0) & (cen < 0)  # no pixel centre, centroid in no view: below the horizon
+    if len(ctx.all_tri_idx) > te and lost.any():
+        ri, ti = np.nonzero(lost)
+        vis[ri, ti] = _probe_unblocked(points[ri], normals[ri], ctx, ti)
     fa = point_triangle_form_factors(points, normals, ctx.emit_corners, ctx.emit_normals)
     return np.where(front, fa * vis, 0.0)
