@@ -1,0 +1,275 @@
+"""Far-field photometry of an emitter (and its occluders): the Type C intensity table I(C, gamma).
+
+I(d) = sum over the visible emitting surface of L x projected area, L = M / pi (Lambertian, M the
+exitance; photometry.md section 4), from one parallel z-buffered view per direction
+(formfactors/ortho.py). The lamp shadows itself and the occluders shadow it; a triangle emits only
+from its front side, as everywhere in the solver.
+
+Type C convention (photometry.md section 1, as Radiance and LM-72 CCE): in the lamp's own
+coordinates, gamma = 0 toward -z (nadir), gamma = 180 toward +z (zenith); C = 0 toward +x,
+C = 90 toward +y (counterclockwise seen from above):
+    d = (sin g cos C, sin g sin C, -cos g).
+
+The result always holds the full table (C = 0, dC, ..., 360 - dC; gamma = 0 ... 180); a symmetry
+(detected or chosen) is applied by averaging the mirror images, so the writers may store only the
+part the symmetry needs. Intensities are cd when flux_lm is given, W/sr with flux_w.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import Cancelled, SolverError
+from ..formfactors.ortho import visible_radiance_area
+from ..mesh import Mesh, orientation
+from .direct import RESOLUTION_RANGE, _exitance, build_context
+
+SYMMETRIES = ("auto", "none", "quadrant", "bilateral", "rotational")
+DEFAULT_RESOLUTION = 128  # pixels across the emitter's bounding-sphere diameter
+# auto symmetry: accepted when every mirrored (or C-averaged) value differs from the computed one by
+# at most this fraction of the maximum intensity. The pixel noise of one direction at the default
+# resolution is ~0.3 % of I_max on the bundled lamps (bench/photometry.py); a 16-gon tube's facets
+# alone make ~1 % of C dependence, which a rotationally symmetric lamp should not fail on.
+SYMMETRY_TOL = 0.02
+
+
+@dataclass
+class PhotometryResult:
+    c_angles_deg: np.ndarray       # (Nc,) 0, dC, ..., 360 - dC
+    gamma_angles_deg: np.ndarray   # (Ng,) 0, dg, ..., 180
+    intensity_cd: np.ndarray       # (Nc, Ng) cd with flux_lm, W/sr with flux_w
+    unit: str                      # "cd" or "W/sr"
+    flux_emitted: float            # lm or W leaving the emitter's surface (its given flux)
+    flux_out: float                # integral of I over the sphere (quadrature: flux_integral)
+    efficiency: float              # flux_out / flux_emitted
+    max_intensity_cd: float
+    max_direction_deg: tuple       # (C, gamma) of the maximum
+    beam_angle_deg: float | None   # C0-C180 plane, 50 % of that plane's maximum; None if undefined
+    c_step: float
+    gamma_step: float
+    symmetry: str                  # none, quadrant, bilateral, rotational
+    photometric_centre: list       # [x, y, z] m: centre of the emitter's bounding box
+    photometric_distance_m: float | None
+    size_m: list                   # emitter bounding box [x (length), y (width), z (height)], m
+    method: str = "orthographic z-buffer"
+    resolution: int = DEFAULT_RESOLUTION
+    decisions: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# angles, quadrature, symmetry
+
+
+def _count(step: float, span: float, name: str) -> int:
+    if not (isinstance(step, (int, float, np.floating)) and math.isfinite(step) and step > 0):
+        raise SolverError(f"{name} must be a positive number of degrees, got {step!r}")
+    k = round(span / step)
+    if k < 1 or abs(k * step - span) > 1e-6 * span:
+        raise SolverError(f"{name} {step:g} must divide {span:g} degrees evenly")
+    return int(k)
+
+
+def type_c_direction(c_deg, gamma_deg) -> np.ndarray:
+    """Unit vectors (..., 3) of Type C angles in the lamp frame (module docstring)."""
+    c, g = np.radians(c_deg), np.radians(gamma_deg)
+    return np.stack(np.broadcast_arrays(np.sin(g) * np.cos(c), np.sin(g) * np.sin(c), -np.cos(g)), -1)
+
+
+def type_c_angles(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C, gamma) in degrees of unit vectors (..., 3): gamma = acos(-d_z), C = atan2(d_y, d_x)."""
+    g = np.degrees(np.arccos(np.clip(-d[..., 2], -1.0, 1.0)))
+    c = np.degrees(np.arctan2(d[..., 1], d[..., 0])) % 360.0
+    return c, g
+
+
+def flux_integral(gamma_deg: np.ndarray, intensity: np.ndarray) -> float:
+    """Integral of I over the sphere for a full periodic C grid (Nc, Ng), C evenly spaced.
+
+    Phi = sum_C dC sum_i (I_i + I_i+1)/2 (cos g_i - cos g_i+1) (photometry.md section 4): I taken
+    piecewise linear in cos(gamma) within a C plane, each plane weighted by its trapezoid share
+    dC = 2 pi / Nc of the azimuth. Exact for I = a + b cos(gamma) (a sphere, a disk)."""
+    cg = np.cos(np.radians(gamma_deg))
+    band = 0.5 * (intensity[:, 1:] + intensity[:, :-1]) * (cg[:-1] - cg[1:])[None, :]
+    return float(band.sum() * 2.0 * np.pi / intensity.shape[0])
+
+
+def _mirror(table: np.ndarray, c_deg: np.ndarray, plane_deg: float) -> np.ndarray:
+    """The table mirrored about the C = plane_deg plane: I'(C) = I(2 plane - C)."""
+    step = c_deg[1] - c_deg[0] if len(c_deg) > 1 else 360.0
+    src = np.rint(((2 * plane_deg - c_deg) % 360.0) / step).astype(np.int64) % len(c_deg)
+    return table[src]
+
+
+def symmetrise(table: np.ndarray, c_deg: np.ndarray, symmetry: str) -> np.ndarray:
+    """The average of the table over the symmetry's mirror images (flux and symmetry preserved)."""
+    if symmetry == "rotational":
+        return np.repeat(table.mean(0, keepdims=True), len(c_deg), axis=0)
+    if symmetry == "bilateral":  # about the C0-C180 plane
+        return 0.5 * (table + _mirror(table, c_deg, 0.0))
+    if symmetry == "quadrant":  # about C0-C180 and C90-C270
+        a = 0.5 * (table + _mirror(table, c_deg, 0.0))
+        return 0.5 * (a + _mirror(a, c_deg, 90.0))
+    return table
+
+
+def allowed_symmetries(c_step: float) -> tuple:
+    """Symmetries a C step can be written with (the stored planes must fall on the grid)."""
+    ok = ["none", "rotational"]
+    if abs(180.0 / c_step - round(180.0 / c_step)) < 1e-9:
+        ok.append("bilateral")
+    if abs(90.0 / c_step - round(90.0 / c_step)) < 1e-9:
+        ok.append("quadrant")
+    return tuple(ok)
+
+
+def detect_symmetry(table: np.ndarray, c_deg: np.ndarray, tol: float = SYMMETRY_TOL,
+                    allowed=None) -> tuple[str, dict]:
+    """The highest symmetry (rotational > quadrant > bilateral > none) whose symmetrised table is
+    within tol x max(I) of the computed one everywhere. Returns it and the deviations found."""
+    peak = float(table.max()) or 1.0
+    allowed = allowed_symmetries(c_deg[1] - c_deg[0] if len(c_deg) > 1 else 360.0) if allowed is None else allowed
+    dev = {s: float(np.abs(symmetrise(table, c_deg, s) - table).max() / peak)
+           for s in ("rotational", "quadrant", "bilateral")}
+    for s in ("rotational", "quadrant", "bilateral"):
+        if s in allowed and dev[s] <= tol:
+            return s, dev
+    return "none", dev
+
+
+def beam_angle(c_deg: np.ndarray, gamma_deg: np.ndarray, table: np.ndarray) -> float | None:
+    """Angle between the two directions around the maximum of the C0-C180 plane where the intensity
+    falls to 50 % of that maximum (IES beam angle), linearly interpolated; None when the plane's
+    intensity never falls that low on one side (e.g. a sphere)."""
+    i0 = int(np.argmin(np.abs(c_deg - 0.0)))
+    i180 = int(np.argmin(np.abs(c_deg - 180.0)))
+    if abs(c_deg[i180] - 180.0) > 1e-9:
+        return None
+    # the plane as one closed curve: theta = -180 ... 180, theta = gamma on C0, -gamma on C180
+    theta = np.concatenate([-gamma_deg[::-1], gamma_deg[1:]])
+    prof = np.concatenate([table[i180][::-1], table[i0][1:]])
+    peak = float(prof.max())
+    if peak <= 0:
+        return None
+    k = int(np.argmax(prof))
+    half = 0.5 * peak
+    edges = []
+    for step in (1, -1):
+        j = k
+        while 0 <= j + step < len(prof) and prof[j + step] >= half:
+            j += step
+        if not 0 <= j + step < len(prof):
+            return None
+        a, b = prof[j], prof[j + step]
+        t = (a - half) / (a - b)
+        edges.append(theta[j] + t * (theta[j + step] - theta[j]))
+    return float(abs(edges[0] - edges[1]))
+
+
+# ---------------------------------------------------------------------------------------------
+# the table
+
+
+def _directions(c_deg, gamma_deg, c_needed):
+    """Unique directions to render: the poles once, every (C, gamma) of the needed C planes."""
+    inner = gamma_deg[(gamma_deg > 0) & (gamma_deg < 180)]
+    cc, gg = np.meshgrid(c_deg[c_needed], inner, indexing="ij")
+    d = type_c_direction(cc, gg).reshape(-1, 3)
+    return np.concatenate([type_c_direction(0.0, np.array([0.0, 180.0])), d]), len(inner)
+
+
+def _expand(c_deg, gamma_deg, c_needed, values, n_inner, symmetry):
+    """Full (Nc, Ng) table from the rendered directions, filling planes not rendered by symmetry."""
+    nc = len(c_deg)
+    table = np.zeros((nc, len(gamma_deg)))
+    table[:, 0], table[:, -1] = values[0], values[1]
+    inner = values[2:].reshape(len(c_needed), n_inner)
+    have = np.zeros(nc, dtype=bool)
+    table[c_needed, 1:-1] = inner
+    have[c_needed] = True
+    for plane in ((0.0,) if symmetry == "bilateral" else (0.0, 90.0) if symmetry == "quadrant" else ()):
+        mirrored = _mirror(table, c_deg, plane)
+        mh = _mirror(have[:, None], c_deg, plane)[:, 0]
+        fill = ~have & mh
+        table[fill] = mirrored[fill]
+        have |= fill
+    if not have.all():
+        raise AssertionError("symmetry expansion left C planes empty")
+    return table
+
+
+def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=(), c_step_deg=5.0,
+                       gamma_step_deg=2.5, resolution=None, symmetry="auto", progress=None,
+                       patch_exitance=None) -> PhotometryResult:
+    """Type C intensity table of an emitter (module docstring) with its flux balance.
+
+    Exactly one of flux_lm (table in cd), flux_w (W/sr) or patch_exitance (W/m2 per emitter
+    triangle, W/sr) sets the emission; the flux is spread uniformly over the emitter's area.
+    c_step_deg must divide 360 and gamma_step_deg 180. resolution: pixels across the emitter's
+    bounding-sphere diameter (default DEFAULT_RESOLUTION). symmetry: auto (detected within
+    SYMMETRY_TOL), none, quadrant (about C0-C180 and C90-C270), bilateral (about C0-C180) or
+    rotational; with a chosen quadrant or bilateral symmetry only the planes it needs are rendered.
+    progress(done, total) returning False cancels (raises Cancelled).
+    """
+    t0 = time.perf_counter()
+    if not isinstance(emitter, Mesh):
+        raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
+    if symmetry not in SYMMETRIES:
+        raise SolverError(f"unknown symmetry {symmetry!r}; choose one of {', '.join(SYMMETRIES)}")
+    nc = _count(c_step_deg, 360.0, "C step")
+    ng = _count(gamma_step_deg, 180.0, "gamma step")
+    c_step, g_step = 360.0 / nc, 180.0 / ng
+    if symmetry not in ("auto",) + allowed_symmetries(c_step):
+        raise SolverError(f"symmetry {symmetry} needs a C step dividing {90 if symmetry == 'quadrant' else 180} "
+                          f"degrees, got {c_step:g}")
+    n = DEFAULT_RESOLUTION if resolution is None else resolution
+    if isinstance(n, (bool, np.bool_)) or not float(n).is_integer() or not (
+            RESOLUTION_RANGE[0] <= int(n) <= RESOLUTION_RANGE[1]):
+        raise SolverError(f"resolution must be an integer in {RESOLUTION_RANGE[0]}..{RESOLUTION_RANGE[1]}, "
+                          f"got {resolution!r}")
+    n = int(n)
+    ctx = build_context(emitter, occluders)
+    if ctx.closed and orientation(emitter) == "inward":
+        raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
+                          "itself); flip its faces")
+    m, unit = _exitance(ctx, flux_lm, flux_w, None, patch_exitance)
+    unit = "cd" if unit == "lux" else "W/sr"
+    flux_emitted = float((m * ctx.emit_areas).sum())
+
+    c_deg = np.arange(nc) * c_step
+    gamma_deg = np.arange(ng + 1) * g_step
+    part = {"quadrant": 90.0, "bilateral": 180.0}.get(symmetry, 360.0)
+    c_needed = np.nonzero(c_deg <= part + 1e-9)[0]
+    dirs, n_inner = _directions(c_deg, gamma_deg, c_needed)
+
+    def report(done, total):
+        if progress is not None and progress(done, total) is False:
+            raise Cancelled(f"cancelled after {done} of {total} directions")
+
+    depth_r = float(np.sqrt((ctx.all_vertices ** 2).sum(1).max()))
+    values = visible_radiance_area(dirs, ctx.all_vertices, ctx.all_tri_idx, ctx.n_emit_vertices,
+                                   ctx.n_emit, ctx.emit_normals, m / np.pi, ctx.radius, n,
+                                   cull_back=ctx.closed, progress=report, depth_radius=depth_r)
+    raw = _expand(c_deg, gamma_deg, c_needed, values, n_inner, symmetry)
+    decisions = {"directions_rendered": int(len(dirs)), "pixel_m": 2.0 * ctx.radius / n,
+                 "back_faces_culled": bool(ctx.closed)}
+    if symmetry == "auto":
+        symmetry, dev = detect_symmetry(raw, c_deg)
+        decisions["symmetry"] = (f"detected {symmetry} (tolerance {SYMMETRY_TOL:.0%} of I_max; deviations "
+                                 + ", ".join(f"{k} {v:.2%}" for k, v in dev.items()) + ")")
+    else:
+        decisions["symmetry"] = f"chosen: {symmetry}"
+    table = symmetrise(raw, c_deg, symmetry)
+    flux_out = flux_integral(gamma_deg, table)
+    k = np.unravel_index(int(np.argmax(table)), table.shape)
+    lo, hi = emitter.vertices.min(0), emitter.vertices.max(0)
+    return PhotometryResult(
+        c_angles_deg=c_deg, gamma_angles_deg=gamma_deg, intensity_cd=table, unit=unit,
+        flux_emitted=flux_emitted, flux_out=flux_out, efficiency=flux_out / flux_emitted,
+        max_intensity_cd=float(table[k]), max_direction_deg=(float(c_deg[k[0]]), float(gamma_deg[k[1]])),
+        beam_angle_deg=beam_angle(c_deg, gamma_deg, table), c_step=c_step, gamma_step=g_step,
+        symmetry=symmetry, photometric_centre=(0.5 * (lo + hi)).tolist(), photometric_distance_m=None,
+        size_m=(hi - lo).tolist(), resolution=n, decisions=decisions, seconds=time.perf_counter() - t0)
