@@ -70,7 +70,7 @@ def test_flux_integral_exact_for_linear_in_cos():
 
 def test_sphere_lamp_is_isotropic():
     lamp = _mesh(sphere_mesh((0.3, -0.2, 1.0), 0.04, 3, scale="area"))
-    r = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=10, resolution=64)
+    r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=30, gamma_step_deg=10, resolution=64)
     ref = FLUX / (4 * np.pi)
     assert np.abs(r.intensity_cd / ref - 1).max() < 0.01
     assert abs(r.flux_out / FLUX - 1) < 0.002 and abs(r.efficiency - 1) < 0.002
@@ -82,7 +82,7 @@ def test_sphere_lamp_is_isotropic():
 def test_flat_disk_cosine_one_sided():
     rad = 0.05
     lamp = _mesh(disk_mesh((0, 0, 0), (0, 0, -1), rad, 64))  # faces down, emits from the front only
-    r = compute_photometry(lamp, flux_w=10.0, c_step_deg=15, gamma_step_deg=5, resolution=64)
+    r = compute_photometry(lamp, method="zbuffer", flux_w=10.0, c_step_deg=15, gamma_step_deg=5, resolution=64)
     i0 = 10.0 / np.pi  # L A = (Phi / (pi A)) A
     g = np.radians(r.gamma_angles_deg)
     ref = i0 * np.maximum(np.cos(g), 0.0)
@@ -97,7 +97,7 @@ def test_flat_disk_cosine_one_sided():
 def test_capped_cylinder():
     rad, h, seg = 0.02, 0.06, 64
     lamp = _mesh(cylinder_mesh((0, 0, -h / 2), (0, 0, h / 2), rad, seg, scale="perimeter"))
-    r = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=15, gamma_step_deg=5, resolution=64)
+    r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=15, gamma_step_deg=5, resolution=64)
     area = float(mesh_area(lamp))
     L = FLUX / area / np.pi
     cap = 0.5 * seg * (rad * np.pi / (seg * np.sin(np.pi / seg))) ** 2 * np.sin(2 * np.pi / seg)
@@ -123,7 +123,7 @@ def test_rotated_box_orientation():
     size = np.array([0.12, 0.03, 0.015])
     rot = _rot("z", 30.0) @ _rot("y", 20.0)
     lamp = _box(size, rot)
-    r = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=128)
+    r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=128)
     faces = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]])
     L = FLUX / (2 * faces.sum()) / np.pi
     d = type_c_direction(r.c_angles_deg[:, None], r.gamma_angles_deg[None, :])
@@ -136,19 +136,19 @@ def test_tilted_panel_maximum_in_predicted_plane():
     # a one-sided panel facing (C, gamma) = (120, 30): the maximum is along its normal
     normal = type_c_direction(120.0, 30.0)
     lamp = _mesh(disk_mesh((0, 0, 0), normal, 0.03, 32))
-    r = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
+    r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
     assert r.max_direction_deg == (120.0, 30.0)
     # the panel tilted in the x-z plane only (C = 0) is mirror symmetric about C0-C180
     lamp2 = _mesh(disk_mesh((0, 0, 0), type_c_direction(0.0, 30.0), 0.03, 32))
-    r2 = compute_photometry(lamp2, flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
+    r2 = compute_photometry(lamp2, method="zbuffer", flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
     assert r2.symmetry == "bilateral" and r2.max_direction_deg == (0.0, 30.0)
 
 
 def test_box_symmetries_detected_and_chosen():
     box = _box([0.08, 0.04, 0.02])
-    r = compute_photometry(box, flux_lm=FLUX, c_step_deg=15, gamma_step_deg=10, resolution=48)
+    r = compute_photometry(box, method="zbuffer", flux_lm=FLUX, c_step_deg=15, gamma_step_deg=10, resolution=48)
     assert r.symmetry == "quadrant"
-    q = compute_photometry(box, flux_lm=FLUX, c_step_deg=15, gamma_step_deg=10, resolution=48,
+    q = compute_photometry(box, method="zbuffer", flux_lm=FLUX, c_step_deg=15, gamma_step_deg=10, resolution=48,
                            symmetry="quadrant")
     assert q.decisions["directions_rendered"] < r.decisions["directions_rendered"] / 3
     assert np.abs(q.intensity_cd - r.intensity_cd).max() < 0.01 * r.max_intensity_cd
@@ -167,6 +167,21 @@ def test_self_shadowing_lamp_flux_equals_escape():
     tol = 3 * e.standard_error + 0.003
     assert 0.5 < r.efficiency < 0.7  # it does shadow itself
     assert abs(r.efficiency - e.escape_fraction) < tol, (r.efficiency, e.escape_fraction, tol)
+
+
+def test_auto_method_and_analytic():
+    """auto: analytic for a convex lamp (exact: the icosphere's I(d) = L sum A max(0, n . d) is
+    the z-buffer's answer without pixels), the z-buffer for a lamp that shadows itself."""
+    lamp = _mesh(sphere_mesh((0, 0, 0), 0.04, 3, scale="area"))
+    a = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=10)
+    z = compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=10, method="zbuffer",
+                           resolution=64)
+    assert a.method == "analytic" and a.resolution is None and z.method == "zbuffer"
+    assert np.abs(a.intensity_cd / z.intensity_cd - 1).max() < 0.01  # pixel noise, header
+    assert abs(a.flux_out / FLUX - 1) < 1e-3  # facets and quadrature only
+    spiral = spiral_cfl(segments_per_turn=8, segments_around=6)
+    s = compute_photometry(spiral, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=15, resolution=16)
+    assert s.method == "zbuffer" and "shadow itself" in s.decisions["visibility"]
 
 
 def test_occluder_blocks():
@@ -189,6 +204,7 @@ def test_beam_angle_helper():
     (dict(c_step_deg=7.0), "divide 360"), (dict(gamma_step_deg=0), "positive"),
     (dict(symmetry="diagonal"), "unknown symmetry"), (dict(resolution=4), "resolution"),
     (dict(c_step_deg=120.0, symmetry="quadrant"), "dividing 90"), (dict(flux_lm=None), "exactly one"),
+    (dict(method="raytrace"), "unknown method"),
 ])
 def test_bad_input(kw, msg):
     lamp = _box([0.02, 0.02, 0.02])
@@ -196,3 +212,99 @@ def test_bad_input(kw, msg):
     args.update(kw)
     with pytest.raises(SolverError, match=msg):
         compute_photometry(lamp, **args)
+
+
+def test_photometric_distance_of_a_disk_is_five_diameters():
+    """Lambertian disk of diameter D: on its axis the inverse-square value is high by (r / d)^2
+    (photometry.md section 5), 1 % at d = 5 D; off the axis the error is smaller (measured on the
+    64-point sphere: the on-axis point decides). Table and near field are both exact here (analytic,
+    convex), so the only approximations are the tabulation (bilinear, 5 x 2.5 degrees: < 0.05 % for
+    a cosine) and the log-linear interpolation between spheres, exact for an error ~ d^-2."""
+    from solver.solves.photometry import photometric_distance
+    rad = 0.05
+    lamp = _mesh(disk_mesh((0, 0, 0), (0, 0, -1), rad, 64))
+    r = compute_photometry(lamp, flux_lm=FLUX)
+    d = photometric_distance(lamp, r, flux_lm=FLUX)
+    assert d.near_method == "analytic"
+    assert abs(d.photometric_distance_m / (2 * rad) - 5.0) < 0.1, d.photometric_distance_m
+    assert np.all(np.diff(d.max_error) < 0)  # the error falls with distance
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).absolute().parent.parent
+    return subprocess.run([sys.executable, "-m", "solver", "photometry", *map(str, args)], cwd=root,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _write_box(path, size=(0.04, 0.02, 0.01)):
+    from solver.formats.meshio import write_obj
+    write_obj(path, _box(size))
+
+
+def test_cli_writes_every_file(tmp_path):
+    import json
+    from solver.formats.ies import expand_ies, read_ies
+    from solver.formats.ldt import expand_ldt, read_ldt
+    _write_box(tmp_path / "box.obj", (4, 2, 1))
+    out = {k: tmp_path / f"o.{k}" for k in ("ies", "ldt", "png", "json")}
+    r = _cli("--emitter", tmp_path / "box.obj", "--unit", "cm", "--flux-lm", 500, "--c-step", 15,
+             "--gamma-step", 7.5, "--quiet", *[x for k, p in out.items() for x in (f"--{k}", p)])
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out["json"].read_text())
+    for key in ("flux_emitted", "flux_out", "efficiency", "max_intensity_cd", "beam_angle_deg", "c_step",
+                "gamma_step", "symmetry", "photometric_centre", "photometric_distance_m"):
+        assert key in doc
+    assert doc["symmetry"] == "quadrant" and doc["method"] == "analytic"
+    # C trapezoid on the box's |cos C| terms at 15 degrees: about (dC)^2 / 12 = 0.6 % low
+    assert abs(doc["efficiency"] - 1) < 0.01 and abs(doc["flux_emitted"] - 500) < 1e-9
+    np.testing.assert_allclose(doc["size_m"], [0.04, 0.02, 0.01])
+    assert doc["photometric_distance_m"] is not None and doc["photometric_distance_m"] > 0.045  # > its size
+    ies = read_ies(out["ies"])
+    assert ies.lumens_per_lamp == -1 and (ies.length, ies.width, ies.height) == (0.04, 0.02, 0.01)
+    assert abs(expand_ies(ies)[2].max() - doc["max_intensity_cd"]) < 1e-5 * doc["max_intensity_cd"]
+    ldt = read_ldt(out["ldt"])
+    assert ldt.isym == 4 and abs(ldt.lorl - 100 * doc["efficiency"]) < 1e-3
+    assert abs(expand_ldt(ldt)[2].max() - doc["max_intensity_cd"]) < 1e-5 * doc["max_intensity_cd"]
+    assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rel = _cli("--emitter", tmp_path / "box.obj", "--flux-lm", 500, "--c-step", 30, "--gamma-step", 15,
+               "--relative", "--no-distance", "--quiet", "--ies", tmp_path / "rel.ies")
+    assert rel.returncode == 0 and read_ies(tmp_path / "rel.ies").lumens_per_lamp == 500
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--c-step", "7"], "divide 360"), (["--symmetry", "diagonal"], "invalid choice"),
+    (["--flux-lm", "-3"], "positive"), (["--png", "{tmp}/o.jpg"], "must end in .png"),
+    (["--emitter", "{tmp}/missing.obj"], "not found"),
+])
+def test_cli_bad_input(tmp_path, args, msg):
+    _write_box(tmp_path / "box.obj")
+    base = {"--emitter": str(tmp_path / "box.obj"), "--flux-lm": "100", "--ies": str(tmp_path / "o.ies")}
+    extra = [a.format(tmp=tmp_path) for a in args]
+    for k in list(base):
+        if k in extra:
+            del base[k]
+    r = _cli(*[x for kv in base.items() for x in kv], *extra, "--no-distance")
+    assert r.returncode == 2 and r.stderr.startswith("error: ") and msg in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o.ies").exists()
+
+
+def test_cli_png_without_matplotlib(tmp_path, monkeypatch):
+    import builtins
+    from solver.cli import photometry as cli
+    real = builtins.__import__
+
+    def fake(name, *a, **k):
+        if name.startswith("matplotlib"):
+            raise ImportError(name)
+        return real(name, *a, **k)
+    monkeypatch.setattr(builtins, "__import__", fake)
+    with pytest.raises(SolverError, match="matplotlib package"):
+        cli._check_matplotlib()

@@ -28,6 +28,7 @@ from ..mesh import Mesh, orientation
 from .direct import RESOLUTION_RANGE, _exitance, build_context
 
 SYMMETRIES = ("auto", "none", "quadrant", "bilateral", "rotational")
+PHOTOMETRY_METHODS = ("auto", "zbuffer", "analytic")
 DEFAULT_RESOLUTION = 128  # pixels across the emitter's bounding-sphere diameter
 # auto symmetry: accepted when every mirrored (or C-averaged) value differs from the computed one by
 # at most this fraction of the maximum intensity. The pixel noise of one direction at the default
@@ -54,8 +55,8 @@ class PhotometryResult:
     photometric_centre: list       # [x, y, z] m: centre of the emitter's bounding box
     photometric_distance_m: float | None
     size_m: list                   # emitter bounding box [x (length), y (width), z (height)], m
-    method: str = "orthographic z-buffer"
-    resolution: int = DEFAULT_RESOLUTION
+    method: str = "zbuffer"          # zbuffer (orthographic views) or analytic
+    resolution: int | None = DEFAULT_RESOLUTION  # None for analytic
     decisions: dict = field(default_factory=dict)
     seconds: float = 0.0
 
@@ -71,6 +72,19 @@ def _count(step: float, span: float, name: str) -> int:
     if k < 1 or abs(k * step - span) > 1e-6 * span:
         raise SolverError(f"{name} {step:g} must divide {span:g} degrees evenly")
     return int(k)
+
+
+def check_steps(c_step_deg, gamma_step_deg, symmetry="auto") -> tuple[int, int]:
+    """Numbers of C planes and gamma intervals; SolverError unless the steps divide 360 and 180
+    degrees and a chosen symmetry's stored planes fall on the C grid."""
+    if symmetry not in SYMMETRIES:
+        raise SolverError(f"unknown symmetry {symmetry!r}; choose one of {', '.join(SYMMETRIES)}")
+    nc = _count(c_step_deg, 360.0, "C step")
+    ng = _count(gamma_step_deg, 180.0, "gamma step")
+    if symmetry not in ("auto",) + allowed_symmetries(360.0 / nc):
+        raise SolverError(f"symmetry {symmetry} needs a C step dividing {90 if symmetry == 'quadrant' else 180} "
+                          f"degrees, got {360.0 / nc:g}")
+    return nc, ng
 
 
 def type_c_direction(c_deg, gamma_deg) -> np.ndarray:
@@ -203,7 +217,7 @@ def _expand(c_deg, gamma_deg, c_needed, values, n_inner, symmetry):
 
 def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=(), c_step_deg=5.0,
                        gamma_step_deg=2.5, resolution=None, symmetry="auto", progress=None,
-                       patch_exitance=None) -> PhotometryResult:
+                       patch_exitance=None, method="auto") -> PhotometryResult:
     """Type C intensity table of an emitter (module docstring) with its flux balance.
 
     Exactly one of flux_lm (table in cd), flux_w (W/sr) or patch_exitance (W/m2 per emitter
@@ -212,6 +226,9 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
     bounding-sphere diameter (default DEFAULT_RESOLUTION). symmetry: auto (detected within
     SYMMETRY_TOL), none, quadrant (about C0-C180 and C90-C270), bilateral (about C0-C180) or
     rotational; with a chosen quadrant or bilateral symmetry only the planes it needs are rendered.
+    method: auto (analytic when nothing can hide anything: a flat or closed convex emitter and no
+    occluders; else zbuffer), zbuffer (orthographic views, formfactors/ortho.py) or analytic
+    (sum of L A max(0, n . d) over the emitter's triangles, ignoring every occlusion).
     progress(done, total) returning False cancels (raises Cancelled).
     """
     t0 = time.perf_counter()
@@ -219,18 +236,16 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
         raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
     if symmetry not in SYMMETRIES:
         raise SolverError(f"unknown symmetry {symmetry!r}; choose one of {', '.join(SYMMETRIES)}")
-    nc = _count(c_step_deg, 360.0, "C step")
-    ng = _count(gamma_step_deg, 180.0, "gamma step")
+    nc, ng = check_steps(c_step_deg, gamma_step_deg, symmetry)
     c_step, g_step = 360.0 / nc, 180.0 / ng
-    if symmetry not in ("auto",) + allowed_symmetries(c_step):
-        raise SolverError(f"symmetry {symmetry} needs a C step dividing {90 if symmetry == 'quadrant' else 180} "
-                          f"degrees, got {c_step:g}")
     n = DEFAULT_RESOLUTION if resolution is None else resolution
     if isinstance(n, (bool, np.bool_)) or not float(n).is_integer() or not (
             RESOLUTION_RANGE[0] <= int(n) <= RESOLUTION_RANGE[1]):
         raise SolverError(f"resolution must be an integer in {RESOLUTION_RANGE[0]}..{RESOLUTION_RANGE[1]}, "
                           f"got {resolution!r}")
     n = int(n)
+    if method not in PHOTOMETRY_METHODS:
+        raise SolverError(f"unknown method {method!r}; choose one of {', '.join(PHOTOMETRY_METHODS)}")
     ctx = build_context(emitter, occluders)
     if ctx.closed and orientation(emitter) == "inward":
         raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
@@ -249,13 +264,22 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
         if progress is not None and progress(done, total) is False:
             raise Cancelled(f"cancelled after {done} of {total} directions")
 
-    depth_r = float(np.sqrt((ctx.all_vertices ** 2).sum(1).max()))
-    values = visible_radiance_area(dirs, ctx.all_vertices, ctx.all_tri_idx, ctx.n_emit_vertices,
-                                   ctx.n_emit, ctx.emit_normals, m / np.pi, ctx.radius, n,
-                                   cull_back=ctx.closed, progress=report, depth_radius=depth_r)
+    decisions = {}
+    if method == "auto":
+        method = "analytic" if ctx.convex and not occluders else "zbuffer"
+        decisions["visibility"] = ("skipped: the emitter is flat or closed and convex, analytic is exact"
+                                   if method == "analytic" else "z-buffer: the emitter can shadow itself"
+                                   if not ctx.convex else "z-buffer: occluders are present")
+    if method == "analytic":
+        values = _analytic_intensity(dirs, ctx.emit_normals, ctx.emit_areas * m / np.pi, report)
+    else:
+        depth_r = float(np.sqrt((ctx.all_vertices ** 2).sum(1).max()))
+        values = visible_radiance_area(dirs, ctx.all_vertices, ctx.all_tri_idx, ctx.n_emit_vertices,
+                                       ctx.n_emit, ctx.emit_normals, m / np.pi, ctx.radius, n,
+                                       cull_back=ctx.closed, progress=report, depth_radius=depth_r)
+        decisions.update({"pixel_m": 2.0 * ctx.radius / n, "back_faces_culled": bool(ctx.closed)})
+    decisions["directions_rendered"] = int(len(dirs))
     raw = _expand(c_deg, gamma_deg, c_needed, values, n_inner, symmetry)
-    decisions = {"directions_rendered": int(len(dirs)), "pixel_m": 2.0 * ctx.radius / n,
-                 "back_faces_culled": bool(ctx.closed)}
     if symmetry == "auto":
         symmetry, dev = detect_symmetry(raw, c_deg)
         decisions["symmetry"] = (f"detected {symmetry} (tolerance {SYMMETRY_TOL:.0%} of I_max; deviations "
@@ -272,4 +296,131 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
         max_intensity_cd=float(table[k]), max_direction_deg=(float(c_deg[k[0]]), float(gamma_deg[k[1]])),
         beam_angle_deg=beam_angle(c_deg, gamma_deg, table), c_step=c_step, gamma_step=g_step,
         symmetry=symmetry, photometric_centre=(0.5 * (lo + hi)).tolist(), photometric_distance_m=None,
-        size_m=(hi - lo).tolist(), resolution=n, decisions=decisions, seconds=time.perf_counter() - t0)
+        size_m=(hi - lo).tolist(), method=method, resolution=n if method == "zbuffer" else None,
+        decisions=decisions, seconds=time.perf_counter() - t0)
+
+
+def _analytic_intensity(dirs, normals, la, report, chunk=2_000_000):
+    """I(d) = sum_f L_f A_f max(0, n_f . d), no occlusion (photometry.md section 4)."""
+    out = np.empty(len(dirs))
+    step = max(1, chunk // max(1, len(normals)))
+    for s in range(0, len(dirs), step):
+        out[s:s + step] = np.maximum(dirs[s:s + step] @ normals.T, 0.0) @ la
+        report(min(s + step, len(dirs)), len(dirs))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# far field: table look-up, photometric distance
+
+DISTANCE_ERROR = 0.01  # the far-field file must predict E within 1 % of the near-field computation
+DISTANCE_FLOOR = 0.1  # test points darker than this fraction of their sphere's brightest are not judged
+DISTANCE_POINTS = 64  # test points per sphere (a Fibonacci lattice, Gonzalez 2010)
+DISTANCE_STEPS = np.geomspace(1.1, 60.0, 14)  # sphere radii in emitter bounding-sphere radii
+# near-field reference resolution (focused view, for lamps that shadow themselves): at the default 48
+# the focused view's own pixel error on the bundled spiral left 1.5-2.4 % (max over 64 points) even
+# at 30 diameters, so the 1 % distance was never reached; at 96, 0.55 % at 30 diameters
+# (bench/photometry.py)
+DISTANCE_NEAR_RESOLUTION = 96
+
+
+def intensity_at(result: PhotometryResult, c_deg, gamma_deg) -> np.ndarray:
+    """The table interpolated bilinearly in (C, gamma), periodic in C."""
+    c = np.asarray(c_deg, float) % 360.0
+    g = np.clip(np.asarray(gamma_deg, float), 0.0, 180.0)
+    nc = len(result.c_angles_deg)
+    fc, fg = c / result.c_step, g / result.gamma_step
+    i0, j0 = np.floor(fc).astype(np.int64), np.minimum(np.floor(fg).astype(np.int64), len(result.gamma_angles_deg) - 2)
+    tc, tg = fc - i0, fg - j0
+    i0, i1 = i0 % nc, (i0 + 1) % nc
+    t = result.intensity_cd
+    return ((1 - tc) * ((1 - tg) * t[i0, j0] + tg * t[i0, j0 + 1])
+            + tc * ((1 - tg) * t[i1, j0] + tg * t[i1, j0 + 1]))
+
+
+def far_field_irradiance(result: PhotometryResult, points, normals) -> np.ndarray:
+    """Inverse-square law with the table: E = I(direction) max(0, n . (c - p)) / |c - p|^3, c the
+    photometric centre (lux with a cd table, W/m2 with W/sr). Points in the lamp's coordinates."""
+    p = np.asarray(points, float)
+    n = np.asarray(normals, float)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    r = p - np.asarray(result.photometric_centre)[None, :]
+    d = np.linalg.norm(r, axis=1)
+    c, g = type_c_angles(r / d[:, None])
+    cosr = np.maximum(0.0, -np.einsum("ij,ij->i", n, r) / d)
+    return intensity_at(result, c, g) * cosr / (d * d)
+
+
+def fibonacci_directions(k: int) -> np.ndarray:
+    """k nearly evenly spread unit vectors (the spherical Fibonacci lattice)."""
+    i = np.arange(k) + 0.5
+    z = 1.0 - 2.0 * i / k
+    phi = i * np.pi * (3.0 - np.sqrt(5.0))
+    s = np.sqrt(1.0 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], 1)
+
+
+@dataclass
+class DistanceResult:
+    photometric_distance_m: float | None  # None: not reached within the largest sphere tested
+    distances_m: np.ndarray                # sphere radii tested
+    max_error: np.ndarray                  # per sphere: max |E_far / E_near - 1| over the judged points
+    rms_error: np.ndarray
+    error: float
+    near_method: str
+    near_resolution: int | None
+    seconds: float
+
+
+def photometric_distance(emitter: Mesh, result: PhotometryResult, *, flux_lm=None, flux_w=None,
+                         occluders=(), error=DISTANCE_ERROR, radii=None, points=DISTANCE_POINTS,
+                         method="auto", resolution=DISTANCE_NEAR_RESOLUTION,
+                         progress=None) -> DistanceResult:
+    """The smallest distance from the photometric centre beyond which the table (inverse-square
+    law, interpolated) predicts the illuminance within `error` of compute_irradiance, on spheres
+    of `points` test points facing the centre. Judged where E_near >= DISTANCE_FLOOR x the sphere's
+    brightest point. The distance is the first sphere from which every larger one passes,
+    interpolated (log-linear) with the last failing one; radii default to DISTANCE_STEPS x the
+    emitter's bounding-sphere radius. Give the same flux as for the table."""
+    from .direct import compute_irradiance
+    t0 = time.perf_counter()
+    lo, hi = emitter.vertices.min(0), emitter.vertices.max(0)
+    centre = 0.5 * (lo + hi)
+    radius = float(np.sqrt(((emitter.vertices - centre) ** 2).sum(1).max()))
+    dists = radius * (DISTANCE_STEPS if radii is None else np.asarray(radii, float) / radius)
+    dirs = fibonacci_directions(points)
+    pts = (centre[None, None, :] + dists[:, None, None] * dirs[None, :, :]).reshape(-1, 3)
+    nrm = -np.repeat(dirs[None], len(dists), 0).reshape(-1, 3)
+    near = compute_irradiance(emitter, pts, nrm, flux_lm=flux_lm, flux_w=flux_w, occluders=occluders,
+                              method=method, resolution=resolution, progress=progress)
+    e_near = near.irradiance.reshape(len(dists), points)
+    e_far = far_field_irradiance(result, pts, nrm).reshape(len(dists), points)
+    judged = e_near >= DISTANCE_FLOOR * e_near.max(1, keepdims=True)
+    rel = np.where(judged, np.abs(e_far / np.where(judged, e_near, 1.0) - 1.0), 0.0)
+    max_err = rel.max(1)
+    rms = np.sqrt((rel ** 2).sum(1) / np.maximum(judged.sum(1), 1))
+    ok = max_err <= error
+    dist = None
+    if ok[-1]:
+        k = len(ok) - 1
+        while k > 0 and ok[k - 1]:
+            k -= 1
+        if k == 0:
+            dist = float(dists[0])
+        else:  # interpolate log(distance) where the error crosses `error`
+            a, b = np.log(max_err[k - 1]), np.log(max(max_err[k], 1e-12))
+            t = (a - np.log(error)) / (a - b) if a != b else 1.0
+            dist = float(np.exp(np.log(dists[k - 1]) + t * (np.log(dists[k]) - np.log(dists[k - 1]))))
+    return DistanceResult(photometric_distance_m=dist, distances_m=dists, max_error=max_err, rms_error=rms,
+                          error=error, near_method=near.method, near_resolution=near.resolution,
+                          seconds=time.perf_counter() - t0)
+
+
+def downward_flux(result: PhotometryResult) -> float:
+    """Flux below the horizontal (gamma < 90), same quadrature as flux_integral; the table is
+    interpolated linearly at gamma = 90 when that is not one of its angles."""
+    g, t = result.gamma_angles_deg, result.intensity_cd
+    keep = g < 90.0
+    g90 = np.append(g[keep], 90.0)
+    t90 = np.column_stack([t[:, keep], intensity_at(result, result.c_angles_deg, np.full(len(t), 90.0))])
+    return flux_integral(g90, t90)
