@@ -308,3 +308,23 @@ def test_cli_png_without_matplotlib(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(SolverError, match="matplotlib package"):
         cli._check_matplotlib()
+
+
+def test_far_field_shortcut_serves_far_receivers():
+    """Receivers beyond the photometric distance get the table look-up; against compute_irradiance
+    they agree within the 1 % that distance promises (same closed-form disk as above)."""
+    from solver import compute_irradiance
+    from solver.solves.photometry import irradiance_with_far_field
+    lamp = _mesh(disk_mesh((0, 0, 0), (0, 0, -1), 0.05, 64))
+    d = np.concatenate([np.linspace(0.1, 0.45, 8), np.linspace(0.6, 3.0, 12)])
+    side = np.linspace(-0.3, 0.3, len(d))
+    pts = np.stack([side * d, 0.2 * side * d, -d], 1)
+    nrm = np.tile([0.0, 0.1, 1.0], (len(d), 1))
+    res = irradiance_with_far_field(lamp, pts, nrm, flux_lm=FLUX)
+    ref = compute_irradiance(lamp, pts, nrm, flux_lm=FLUX).irradiance
+    far = np.linalg.norm(pts, axis=1) >= 0.5
+    assert res.decisions["far_field_receivers"] == int(far.sum()) == 12
+    assert "table look-up beyond" in res.decisions["far_field"]
+    assert np.abs(res.irradiance / ref - 1)[far].max() < 0.01
+    np.testing.assert_allclose(res.irradiance[~far], ref[~far], rtol=1e-12)
+    assert np.isnan(res.form_factor[far]).all()

@@ -424,3 +424,50 @@ def downward_flux(result: PhotometryResult) -> float:
     g90 = np.append(g[keep], 90.0)
     t90 = np.column_stack([t[:, keep], intensity_at(result, result.c_angles_deg, np.full(len(t), 90.0))])
     return flux_integral(g90, t90)
+
+
+def irradiance_with_far_field(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occluders=(),
+                              table: PhotometryResult | None = None, distance_m: float | None = None,
+                              error=DISTANCE_ERROR, method="auto", resolution=None, progress=None):
+    """compute_irradiance, with the receivers at least distance_m from the photometric centre
+    served by the table look-up (far_field_irradiance) instead of a z-buffer each.
+
+    table: the lamp's PhotometryResult for the same flux (computed here at the defaults when not
+    given); distance_m: where the table is good to `error` (photometric_distance, computed here
+    when not given; None from it means "nowhere", so every receiver is computed). Returns the
+    IrradianceResult of the near receivers' computation with every receiver's irradiance, and
+    decisions["far_field"] (the distance and why) and decisions["far_field_receivers"] (how many
+    were looked up). The per-patch and form-factor fields cover the near receivers only (the
+    look-up has no form factors): form_factor is NaN for the far ones."""
+    from .direct import compute_irradiance
+    t0 = time.perf_counter()
+    p = np.asarray(points, float)
+    n = np.asarray(normals, float)
+    if table is None:
+        table = compute_photometry(emitter, flux_lm=flux_lm, flux_w=flux_w, occluders=occluders)
+    if distance_m is None:
+        distance_m = photometric_distance(emitter, table, flux_lm=flux_lm, flux_w=flux_w,
+                                          occluders=occluders, error=error).photometric_distance_m
+    d = np.linalg.norm(p - np.asarray(table.photometric_centre)[None, :], axis=1)
+    far = d >= distance_m if distance_m is not None else np.zeros(len(p), dtype=bool)
+    e = np.empty(len(p))
+    ff = np.full(len(p), np.nan)
+    e[far] = far_field_irradiance(table, p[far], n[far])
+    if far.all():
+        from .direct import IrradianceResult
+        res = IrradianceResult(irradiance=e, unit="lux" if flux_lm is not None else "W/m2", form_factor=ff,
+                               patch_irradiance_sum=np.zeros(0), exitance=np.zeros(0),
+                               emitter_area_m2=float("nan"), emitter_triangles=len(emitter.triangles),
+                               method="far field", resolution=None, decisions={})
+    else:
+        res = compute_irradiance(emitter, p[~far], n[~far], flux_lm=flux_lm, flux_w=flux_w,
+                                 occluders=occluders, method=method, resolution=resolution, progress=progress)
+        e[~far] = res.irradiance
+        ff[~far] = res.form_factor
+        res.irradiance, res.form_factor = e, ff
+    res.decisions["far_field"] = (f"table look-up beyond {distance_m:.4g} m (the photometric distance for "
+                                  f"{error:.1%})" if distance_m is not None else
+                                  f"not used: the table is not within {error:.1%} at any tested distance")
+    res.decisions["far_field_receivers"] = int(far.sum())
+    res.seconds = time.perf_counter() - t0
+    return res
