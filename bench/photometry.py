@@ -90,14 +90,19 @@ def room(lamp, table, dist_m, quick):
     t = time.perf_counter()
     far = far_field_irradiance(table, pts, nrm)
     t_far = time.perf_counter() - t
-    rel = far / near.irradiance - 1
+    # reference: the focused view at 4x auto's resolution (desk RMS 0.02-0.1 %, README)
+    ref = compute_irradiance(lamp, pts, nrm, flux_lm=FLUX, method="focused", resolution=192).irradiance
+    rel = far / ref - 1
+    rel_auto = near.irradiance / ref - 1
     d = np.linalg.norm(pts - np.asarray(table.photometric_centre), axis=1)
     return {"receivers": int(k * k), "distance_range_m": [float(d.min()), float(d.max())],
             "photometric_distance_m": dist_m, "all_beyond_it": bool(dist_m is not None and d.min() >= dist_m),
-            "near_method": near.method, "near_resolution": near.resolution,
+            "near_method": near.method, "near_resolution": near.resolution, "reference": "focused 192",
             "near_seconds": t_near, "lookup_seconds": t_far, "load": la,
             "speed_up_lookup_only": t_near / max(t_far, 1e-9),
-            "max_rel_error": float(np.abs(rel).max()), "rms_rel_error": float(np.sqrt((rel ** 2).mean()))}
+            "max_rel_error": float(np.abs(rel).max()), "rms_rel_error": float(np.sqrt((rel ** 2).mean())),
+            "auto_max_rel_error": float(np.abs(rel_auto).max()),
+            "auto_rms_rel_error": float(np.sqrt((rel_auto ** 2).mean()))}
 
 
 def main(argv=None):
@@ -136,8 +141,9 @@ def main(argv=None):
         r = rec["room"]
         print(f"  room grid {r['receivers']} receivers at {r['distance_range_m'][0]:.2f}-"
               f"{r['distance_range_m'][1]:.2f} m: near field ({r['near_method']} {r['near_resolution']}) "
-              f"{r['near_seconds']:.2f} s, look-up {r['lookup_seconds'] * 1000:.1f} ms; far/near: max "
-              f"{r['max_rel_error']:.2%}, RMS {r['rms_rel_error']:.3%}", flush=True)
+              f"{r['near_seconds']:.2f} s, look-up {r['lookup_seconds'] * 1000:.1f} ms; against focused 192: "
+              f"table max {r['max_rel_error']:.2%}, RMS {r['rms_rel_error']:.3%}; auto max "
+              f"{r['auto_max_rel_error']:.2%}, RMS {r['auto_rms_rel_error']:.3%}", flush=True)
         doc["lamps"][name] = rec
     d = disk()
     t_disk = compute_photometry(d, flux_lm=FLUX)
