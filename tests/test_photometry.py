@@ -133,13 +133,14 @@ def test_rotated_box_orientation():
 
 
 def test_tilted_panel_maximum_in_predicted_plane():
-    # a one-sided panel facing (C, gamma) = (120, 30): the maximum is along its normal
-    normal = type_c_direction(120.0, 30.0)
+    # a one-sided panel facing (C, gamma) = (120, 30): the maximum is along its normal, written out
+    # here by hand (not with type_c_direction, so that a wrong convention there cannot cancel out)
+    normal = np.array([-0.25, 0.25 * np.sqrt(3.0), -0.5 * np.sqrt(3.0)])  # sin30 (cos120, sin120), -cos30
     lamp = _mesh(disk_mesh((0, 0, 0), normal, 0.03, 32))
     r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
     assert r.max_direction_deg == (120.0, 30.0)
     # the panel tilted in the x-z plane only (C = 0) is mirror symmetric about C0-C180
-    lamp2 = _mesh(disk_mesh((0, 0, 0), type_c_direction(0.0, 30.0), 0.03, 32))
+    lamp2 = _mesh(disk_mesh((0, 0, 0), (0.5, 0.0, -0.5 * np.sqrt(3.0)), 0.03, 32))
     r2 = compute_photometry(lamp2, method="zbuffer", flux_lm=FLUX, c_step_deg=10, gamma_step_deg=5, resolution=64)
     assert r2.symmetry == "bilateral" and r2.max_direction_deg == (0.0, 30.0)
 
