@@ -1,8 +1,9 @@
 """IES LM-63 and EULUMDAT files: written, read back (own readers), read by Radiance's ies2rad.
 
 The table is photometry.md section 6a's linear test distribution,
-I = 1000 + 600 sin g cos C + 300 sin g sin C + 400 cos g (C0 = +x, C90 = +y, gamma 0 = nadir), so a
-mirrored or rotated read shows up as an error of hundreds of cd. Tolerances: the IES writer keeps
+I = 1000 + 600 sin g cos C + 300 sin g sin C + 400 cos g (C0 = +x, C90 = +y, gamma 0 = nadir), plus
+150 sin^2 g cos 2C so that the quadrant-symmetric version is not rotational; a mirrored or rotated
+read shows up as an error of hundreds of cd. Tolerances: the IES writer keeps
 7 significant digits and the LDT writer 6 (relative rounding <= 5e-7 and 5e-6), ies2rad prints 6
 (.dat values = cd / 179 [RAD]; a 6-digit mantissa 1.00000 ... 9.99999 rounds by <= 5e-6):
 2e-6, 1e-5 and 5e-6 relative below.
@@ -29,7 +30,8 @@ SYMS = ("none", "bilateral", "quadrant", "rotational")
 
 def linear_table():
     cc, gg = np.meshgrid(np.radians(C), np.radians(G), indexing="ij")
-    return 1000 + 600 * np.sin(gg) * np.cos(cc) + 300 * np.sin(gg) * np.sin(cc) + 400 * np.cos(gg)
+    return (1000 + 600 * np.sin(gg) * np.cos(cc) + 300 * np.sin(gg) * np.sin(cc) + 400 * np.cos(gg)
+            + 150 * np.sin(gg) ** 2 * np.cos(2 * cc))  # survives the quadrant average, not the rotational
 
 
 def _full(c, table):
