@@ -329,3 +329,15 @@ def test_far_field_shortcut_serves_far_receivers():
     assert np.abs(res.irradiance / ref - 1)[far].max() < 0.01
     np.testing.assert_allclose(res.irradiance[~far], ref[~far], rtol=1e-12)
     assert np.isnan(res.form_factor[far]).all()
+
+
+def test_progress_and_cancel():
+    from solver import Cancelled
+    lamp = spiral_cfl(segments_per_turn=8, segments_around=6)
+    seen = []
+    compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=15, resolution=16,
+                       progress=lambda d, t: seen.append((d, t)))
+    assert seen and seen[-1][0] == seen[-1][1]
+    with pytest.raises(Cancelled):
+        compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=15, resolution=16,
+                           progress=lambda d, t: False)

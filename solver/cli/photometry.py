@@ -72,7 +72,8 @@ def _keywords(args, result, flux, unit_flux) -> dict:
     other = ["Type C in the mesh coordinates: gamma 0 = -z (nadir), gamma 180 = +z, C0 = +x,",
              "C90 = +y (counterclockwise seen from above); length = x, width = y, height = z.",
              f"photometric centre (bounding box centre) {cx:.6g} {cy:.6g} {cz:.6g} m;",
-             f"flux out {result.flux_out:.6g} {unit_flux} = {result.efficiency:.4f} x emitted {flux:.6g} {unit_flux}."]
+             f"flux out {result.flux_out:.6g} {unit_flux} = {result.efficiency:.4f} x emitted "
+             f"{flux:.6g} {unit_flux}."]
     if result.unit != "cd":
         other.append("values are radiant intensity in W/sr (the emitter's flux was given in watts).")
     return {"TEST": f"hemilux photometry of {names[0]}", "TESTLAB": "hemilux computation, no laboratory",
@@ -169,7 +170,8 @@ def run(args, console: Console) -> int:
            "downward_flux_fraction": dff, "max_intensity_cd": result.max_intensity_cd,
            "max_direction_deg": list(result.max_direction_deg), "beam_angle_deg": result.beam_angle_deg,
            "c_step": result.c_step, "gamma_step": result.gamma_step, "symmetry": result.symmetry,
-           "photometric_centre": result.photometric_centre, "photometric_distance_m": result.photometric_distance_m,
+           "photometric_centre": result.photometric_centre,
+           "photometric_distance_m": result.photometric_distance_m,
            "size_m": result.size_m, "method": result.method, "resolution": result.resolution,
            "decisions": result.decisions, "seconds": seconds, "table_seconds": result.seconds,
            "convention": "Type C: gamma 0 = -z (nadir), gamma 180 = +z, C0 = +x, C90 = +y",

@@ -138,7 +138,8 @@ def parse_ies(text: str, source: str = "IES") -> IesData:
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if not lines or not lines[0].strip():
         raise SolverError(f"{source}: empty IES file")
-    version = lines[0].strip() if not lines[0].lstrip().startswith("[") and not lines[0].upper().startswith("TILT") else ""
+    first = lines[0].strip()
+    version = "" if first.startswith("[") or first.upper().startswith("TILT") else first  # 1986: no label
     keywords, last = {}, None
     i = 1 if version else 0
     while i < len(lines) and not lines[i].strip().upper().startswith("TILT"):

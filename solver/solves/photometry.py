@@ -82,8 +82,8 @@ def check_steps(c_step_deg, gamma_step_deg, symmetry="auto") -> tuple[int, int]:
     nc = _count(c_step_deg, 360.0, "C step")
     ng = _count(gamma_step_deg, 180.0, "gamma step")
     if symmetry not in ("auto",) + allowed_symmetries(360.0 / nc):
-        raise SolverError(f"symmetry {symmetry} needs a C step dividing {90 if symmetry == 'quadrant' else 180} "
-                          f"degrees, got {360.0 / nc:g}")
+        need = 90 if symmetry == "quadrant" else 180
+        raise SolverError(f"symmetry {symmetry} needs a C step dividing {need} degrees, got {360.0 / nc:g}")
     return nc, ng
 
 
@@ -145,7 +145,8 @@ def detect_symmetry(table: np.ndarray, c_deg: np.ndarray, tol: float = SYMMETRY_
     """The highest symmetry (rotational > quadrant > bilateral > none) whose symmetrised table is
     within tol x max(I) of the computed one everywhere. Returns it and the deviations found."""
     peak = float(table.max()) or 1.0
-    allowed = allowed_symmetries(c_deg[1] - c_deg[0] if len(c_deg) > 1 else 360.0) if allowed is None else allowed
+    if allowed is None:
+        allowed = allowed_symmetries(c_deg[1] - c_deg[0] if len(c_deg) > 1 else 360.0)
     dev = {s: float(np.abs(symmetrise(table, c_deg, s) - table).max() / peak)
            for s in ("rotational", "quadrant", "bilateral")}
     for s in ("rotational", "quadrant", "bilateral"):
@@ -330,7 +331,8 @@ def intensity_at(result: PhotometryResult, c_deg, gamma_deg) -> np.ndarray:
     g = np.clip(np.asarray(gamma_deg, float), 0.0, 180.0)
     nc = len(result.c_angles_deg)
     fc, fg = c / result.c_step, g / result.gamma_step
-    i0, j0 = np.floor(fc).astype(np.int64), np.minimum(np.floor(fg).astype(np.int64), len(result.gamma_angles_deg) - 2)
+    i0 = np.floor(fc).astype(np.int64)
+    j0 = np.minimum(np.floor(fg).astype(np.int64), len(result.gamma_angles_deg) - 2)
     tc, tg = fc - i0, fg - j0
     i0, i1 = i0 % nc, (i0 + 1) % nc
     t = result.intensity_cd
