@@ -254,7 +254,9 @@ def test_cli_writes_every_file(tmp_path):
     from solver.formats.ies import expand_ies, read_ies
     from solver.formats.ldt import expand_ldt, read_ldt
     _write_box(tmp_path / "box.obj", (4, 2, 1))
-    out = {k: tmp_path / f"o.{k}" for k in ("ies", "ldt", "png", "json")}
+    import importlib.util
+    has_mpl = importlib.util.find_spec("matplotlib") is not None  # the numpy-2 test venv has none
+    out = {k: tmp_path / f"o.{k}" for k in ("ies", "ldt", "png", "json") if k != "png" or has_mpl}
     r = _cli("--emitter", tmp_path / "box.obj", "--unit", "cm", "--flux-lm", 500, "--c-step", 15,
              "--gamma-step", 7.5, "--quiet", *[x for k, p in out.items() for x in (f"--{k}", p)])
     assert r.returncode == 0, r.stderr
@@ -273,7 +275,8 @@ def test_cli_writes_every_file(tmp_path):
     ldt = read_ldt(out["ldt"])
     assert ldt.isym == 4 and abs(ldt.lorl - 100 * doc["efficiency"]) < 1e-3
     assert abs(expand_ldt(ldt)[2].max() - doc["max_intensity_cd"]) < 1e-5 * doc["max_intensity_cd"]
-    assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if has_mpl:
+        assert out["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rel = _cli("--emitter", tmp_path / "box.obj", "--flux-lm", 500, "--c-step", 30, "--gamma-step", 15,
                "--relative", "--no-distance", "--quiet", "--ies", tmp_path / "rel.ies")
     assert rel.returncode == 0 and read_ies(tmp_path / "rel.ies").lumens_per_lamp == 500

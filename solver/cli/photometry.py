@@ -118,9 +118,9 @@ def _plot_writer(result, flux, unit_flux, title):
 def run(args, console: Console) -> int:
     check_steps(args.c_step, args.gamma_step, args.symmetry)
     if args.png:
-        _check_matplotlib()
         if Path(args.png).suffix.lower() != ".png":
             raise SolverError(f"--png {args.png}: the file name must end in .png")
+        _check_matplotlib()
     inputs = [args.emitter, *args.occluder]
     check_outputs({"--ies": args.ies, "--ldt": args.ldt, "--png": args.png, "--json": args.json}, inputs)
     emitter = load_emitter(args.emitter, args.unit, args.flip_normals, console)
