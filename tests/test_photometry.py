@@ -344,3 +344,28 @@ def test_progress_and_cancel():
     with pytest.raises(Cancelled):
         compute_photometry(lamp, flux_lm=FLUX, c_step_deg=30, gamma_step_deg=15, resolution=16,
                            progress=lambda d, t: False)
+
+
+def test_irradiance_cli_far_field(tmp_path):
+    """`irradiance --far-field 0.01`: the receivers beyond the photometric distance are looked up
+    (counted in the JSON decisions) and agree with the plain run within that 1 %."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    from solver.formats.meshio import write_obj
+    root = Path(__file__).absolute().parent.parent
+    write_obj(tmp_path / "disk.obj", _mesh(disk_mesh((0, 0, 0), (0, 0, -1), 0.05, 64)))
+    rows = ["x,y,z,nx,ny,nz"] + [f"{0.1 * k},0,{-z},0,0,1" for k in range(3) for z in (0.2, 0.4, 1.0, 2.0)]
+    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
+    out = {}
+    for tag, extra in (("plain", []), ("far", ["--far-field", "0.01"])):
+        r = subprocess.run([sys.executable, "-m", "solver", "irradiance", "--emitter", str(tmp_path / "disk.obj"),
+                            "--flux-lm", "1000", "--receivers", str(tmp_path / "p.csv"), "--quiet",
+                            "--out", str(tmp_path / f"{tag}.csv"), "--json", str(tmp_path / f"{tag}.json"),
+                            *extra], cwd=root, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        out[tag] = np.loadtxt(tmp_path / f"{tag}.csv", delimiter=",", skiprows=1)[:, 6]
+    doc = json.loads((tmp_path / "far.json").read_text())
+    assert doc["decisions"]["far_field_receivers"] == 6  # z = 1 and 2 m (the distance is 0.5 m)
+    assert np.abs(out["far"] / out["plain"] - 1).max() < 0.01

@@ -56,6 +56,9 @@ def add_parser(sub):
     irr.add_argument("--exr-size", type=exr_size, metavar="WxH", help="lightmap size, e.g. 1024x512")
     irr.add_argument("--exr-dilate", type=nonneg_int, default=2, metavar="N",
                      help="texels of edge padding around UV charts (default 2)")
+    irr.add_argument("--far-field", type=positive_float, metavar="ERROR",
+                     help="look up receivers beyond the lamp's photometric distance for this relative "
+                          "error (e.g. 0.01) in its computed intensity table (solves/photometry.py); one process")
 
 
 def run(args, console: Console) -> int:
@@ -101,7 +104,15 @@ def run(args, console: Console) -> int:
     progress = Progress("irradiance", args.quiet)
     t0 = time.perf_counter()
     try:
-        result = run_irradiance_blocks(emitter, points, normals, kwargs, args.workers, progress)
+        if args.far_field is not None:  # issue 10: the far-field shortcut (docs/photometry.md)
+            if args.exitance_w_m2 is not None or args.emitter_patch_size is not None:
+                raise SolverError("--far-field needs --flux-lm or --flux-w and no --emitter-patch-size")
+            from ..solves.photometry import irradiance_with_far_field
+            result = irradiance_with_far_field(emitter, points, normals, flux_lm=args.flux_lm, flux_w=args.flux_w,
+                                               occluders=occluders, error=args.far_field, method=args.method,
+                                               resolution=args.resolution, progress=progress)
+        else:
+            result = run_irradiance_blocks(emitter, points, normals, kwargs, args.workers, progress)
     finally:
         progress.finish()
     seconds = time.perf_counter() - t0

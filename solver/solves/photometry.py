@@ -446,10 +446,11 @@ def irradiance_with_far_field(emitter: Mesh, points, normals, *, flux_lm=None, f
     p = np.asarray(points, float)
     n = np.asarray(normals, float)
     if table is None:
-        table = compute_photometry(emitter, flux_lm=flux_lm, flux_w=flux_w, occluders=occluders)
+        table = compute_photometry(emitter, flux_lm=flux_lm, flux_w=flux_w, occluders=occluders,
+                                   progress=progress)
     if distance_m is None:
-        distance_m = photometric_distance(emitter, table, flux_lm=flux_lm, flux_w=flux_w,
-                                          occluders=occluders, error=error).photometric_distance_m
+        distance_m = photometric_distance(emitter, table, flux_lm=flux_lm, flux_w=flux_w, occluders=occluders,
+                                          error=error, progress=progress).photometric_distance_m
     d = np.linalg.norm(p - np.asarray(table.photometric_centre)[None, :], axis=1)
     far = d >= distance_m if distance_m is not None else np.zeros(len(p), dtype=bool)
     e = np.empty(len(p))
