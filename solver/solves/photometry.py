@@ -31,8 +31,8 @@ SYMMETRIES = ("auto", "none", "quadrant", "bilateral", "rotational")
 PHOTOMETRY_METHODS = ("auto", "zbuffer", "analytic")
 DEFAULT_RESOLUTION = 128  # pixels across the emitter's bounding-sphere diameter
 # auto symmetry: accepted when every mirrored (or C-averaged) value differs from the computed one by
-# at most this fraction of the maximum intensity. The pixel noise of one direction at the default
-# resolution is ~0.3 % of I_max on the bundled lamps (bench/photometry.py); a 16-gon tube's facets
+# at most this fraction of the maximum intensity. The pixel noise at the default resolution is
+# 0.1 % RMS, 0.44 % max of I_max on the bundled lamps (bench/photometry.py, against 256); a 16-gon tube's facets
 # alone make ~1 % of C dependence, which a rotationally symmetric lamp should not fail on.
 SYMMETRY_TOL = 0.02
 
