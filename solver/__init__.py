@@ -18,3 +18,11 @@ __all__ = [
     "mesh_from_arrays", "orientation", "METHODS", "IrradianceResult", "compute_irradiance",
     "irradiance_steps", "EscapeResult", "compute_escape",
 ]
+
+# scenes with several emitters and interreflections (issue 9): solver/scene.py, solves/radiosity.py
+from .scene import Grid, Scene, SceneObject, SolveSettings, validate_scene  # noqa: E402
+from .solves.radiosity import SceneResult, SurfaceResult, scene_steps, solve_scene  # noqa: E402
+from .formats.scenefile import read_scene_file  # noqa: E402
+
+__all__ += ["Grid", "Scene", "SceneObject", "SolveSettings", "validate_scene", "SceneResult",
+            "SurfaceResult", "scene_steps", "solve_scene", "read_scene_file"]

@@ -1,0 +1,116 @@
+"""The scene file (TOML, read with the standard library's tomllib): -> (Scene, SolveSettings).
+
+    unit = "m"                 # m, cm, mm: length unit of the mesh and points files
+    [solve]
+    method = "auto"            # as the irradiance command's --method (the direct stage)
+    resolution = 0             # 0: the method's default
+    indirect = true            # false: direct light only (reflectances ignored)
+    tolerance = 0.001          # stop when unshot flux < tolerance x emitted flux
+    max_iterations = 100       # cap on shooting iterations
+    exchange_resolution = 0    # patch-to-patch hemicube; 0: the default (radiosity.EXCHANGE_RESOLUTION)
+    lamp_samples = 256         # lamp patches sampled for the lamp side of the balance; 0: all
+    [[object]]
+    name = "Lamp"
+    mesh = "lamp.obj"          # OBJ or PLY, path relative to this file
+    role = "emitter"           # emitter | receiver | occluder
+    flux_lm = 900              # emitters: exactly one of flux_lm, flux_w, exitance_w_m2
+    reflectance = 0.0          # optional, default 0
+    patch_size = 0.05          # optional, metres; absent or 0: the mesh's own triangles
+    [[grid]]
+    name = "Workplane"
+    points = "grid.csv"        # header x,y,z,nx,ny,nz, relative to this file
+
+Unknown keys, wrong types, missing files and everything validate_scene refuses raise SolverError
+naming the file and the key. patch_size is in metres whatever `unit` says (as --patch-size).
+"""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from ..errors import SolverError
+from ..scene import Grid, Scene, SceneObject, SolveSettings, validate_scene
+from .meshio import UNITS, read_mesh_report, read_points_csv
+
+TOP_KEYS = {"unit", "solve", "object", "grid"}
+SOLVE_KEYS = {"method": str, "resolution": int, "indirect": bool, "tolerance": float,
+              "max_iterations": int, "exchange_resolution": int, "lamp_samples": int}
+OBJECT_KEYS = {"name": str, "mesh": str, "role": str, "flux_lm": float, "flux_w": float,
+               "exitance_w_m2": float, "reflectance": float, "patch_size": float}
+GRID_KEYS = {"name": str, "points": str}
+
+
+def _typed(path, where, key, value, kind):
+    ok = (isinstance(value, bool) if kind is bool else
+          isinstance(value, (int, float)) and not isinstance(value, bool) if kind is float else
+          isinstance(value, int) and not isinstance(value, bool) if kind is int else isinstance(value, kind))
+    if not ok:
+        name = {str: "a string", bool: "true or false", float: "a number", int: "an integer"}[kind]
+        raise SolverError(f"{path}: {where}: {key} must be {name}, got {value!r}")
+    return float(value) if kind is float else value
+
+
+def _table(path, where, doc, keys: dict, required=()) -> dict:
+    if not isinstance(doc, dict):
+        raise SolverError(f"{path}: {where} must be a table")
+    unknown = sorted(set(doc) - set(keys))
+    if unknown:
+        raise SolverError(f"{path}: {where}: unknown key {unknown[0]!r} (known: {', '.join(keys)})")
+    for k in required:
+        if k not in doc:
+            raise SolverError(f"{path}: {where}: missing key {k!r}")
+    return {k: _typed(path, where, k, v, keys[k]) for k, v in doc.items()}
+
+
+def read_scene_file(path, console=None) -> tuple[Scene, SolveSettings, dict]:
+    """Read and validate a scene file. Returns (scene, settings, info) where info holds the input
+    unit and the resolved file paths. console.warn (optional) receives mesh-cleaning notes."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SolverError(f"{path}: no such scene file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SolverError(f"{path}: cannot read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SolverError(f"{path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(doc) - TOP_KEYS)
+    if unknown:
+        raise SolverError(f"{path}: unknown key {unknown[0]!r} (known: {', '.join(sorted(TOP_KEYS))})")
+    unit = doc.get("unit", "m")
+    if unit not in UNITS:
+        raise SolverError(f"{path}: unit must be one of {', '.join(UNITS)}, got {unit!r}")
+    solve = _table(path, "[solve]", doc.get("solve", {}), SOLVE_KEYS)
+    settings = SolveSettings(**solve)
+    objs, grids = doc.get("object", []), doc.get("grid", [])
+    if not isinstance(objs, list) or not isinstance(grids, list):
+        raise SolverError(f"{path}: use [[object]] and [[grid]] (arrays of tables)")
+    base = path.parent
+    info = {"unit": unit, "meshes": {}, "grids": {}}
+    scene = Scene()
+    for i, o in enumerate(objs):
+        t = _table(path, f"object {i + 1}", o, OBJECT_KEYS, ("name", "mesh", "role"))
+        mesh_path = base / t["mesh"]
+        if not mesh_path.is_file():
+            raise SolverError(f"{path}: object {t['name']!r}: mesh {t['mesh']!r} not found ({mesh_path})")
+        mesh, report = read_mesh_report(mesh_path, unit)
+        if report.changed and console is not None:
+            console.warn(f"object {t['name']!r} ({mesh_path}): {report}")
+        info["meshes"][t["name"]] = str(mesh_path)
+        scene.objects.append(SceneObject(
+            name=t["name"], mesh=mesh, role=t["role"], flux_lm=t.get("flux_lm"), flux_w=t.get("flux_w"),
+            exitance_w_m2=t.get("exitance_w_m2"), reflectance=t.get("reflectance", 0.0),
+            patch_size_m=t.get("patch_size") or None))
+    for i, g in enumerate(grids):
+        t = _table(path, f"grid {i + 1}", g, GRID_KEYS, ("name", "points"))
+        pts_path = base / t["points"]
+        if not pts_path.is_file():
+            raise SolverError(f"{path}: grid {t['name']!r}: points {t['points']!r} not found ({pts_path})")
+        pts, nrm = read_points_csv(pts_path, unit)
+        info["grids"][t["name"]] = str(pts_path)
+        scene.grids.append(Grid(t["name"], pts, nrm))
+    try:
+        validate_scene(scene)
+    except SolverError as exc:
+        raise SolverError(f"{path}: {exc}") from None
+    return scene, settings, info

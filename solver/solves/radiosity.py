@@ -1,0 +1,686 @@
+"""Scene radiosity: many emitters, every surface shadows and reflects, with an energy balance.
+
+    result = solve_scene(scene, SolveSettings(...), progress=None, workers=1) -> SceneResult
+    for stage, done, total in scene_steps(scene, settings, workers): ...   (generator form; its
+        return value, StopIteration.value, is the SceneResult; progress(stage, done, total)
+        returning False in solve_scene cancels with Cancelled)
+
+The scene model is solver/scene.py. Stages, each recorded in result.decisions:
+
+1. Patches. Every object is cut into patches (make_patches with its patch_size_m, else its own
+   triangles). Non-emitters are always in the exchange; an emitter is in it when its reflectance is
+   > 0 (it re-emits what it receives, its own light included), or when its bounding sphere would
+   intercept at least `tolerance` of the first-bounce reflected flux (upper bound (r/d)^2 per patch,
+   a luminaire's reflector) - as an absorber and blocker; otherwise it is left out ("lamp left out
+   of the exchange"). Result points are offset OFFSET_REL scene radii along their normal so that a
+   point never lies in the plane of its own (or a coplanar) triangle.
+2. Direct (E_direct): per emitter, compute_irradiance with the emitter's own fine mesh at the
+   patch centroids and grid points, with as occluders every other object that can block: an object
+   cannot block when every relevant point (emitter vertices, receiving points) lies on the front
+   side of every triangle plane of it (a convex enclosure or a plane seen from its front: a segment
+   between two points of a convex set stays inside it). The pruned occluders are listed per emitter.
+3. Lamp side of the balance: hemicubes (LAMP_RESOLUTION) at the emitter's patches (all, or
+   `lamp_samples` picked with a fixed seed) over every object's triangles give the fractions of its
+   light that strike itself, each object (front or back side) and nothing (escaped directly).
+4. Indirect: progressive-refinement shooting in Jacobi form, exactly energy-conserving. Per
+   shooting patch i (rho_i > 0) a row F(i -> j) over all exchange patches from an item buffer
+   (hemicube at i's centroid whose pixels carry patch ids and exact delta form factors, summing to
+   1), or, when no object can block any patch-to-patch ray, the exact analytic point-to-triangle
+   factors. Unshot flux U_i = rho_i Phi_direct_i; each iteration: received R_j = sum_i U_i F_ij,
+   absorbed += (1 - rho_j) R_j, escaped += sum_i U_i (1 - sum_j F_ij) (back-side hits are absorbed by
+   their object), U <- rho R; stop when sum U < tolerance x emitted or after max_iterations; the
+   remainder is the residual flux. Rows are stored sparse (float32 values, int32 columns) up to
+   memory_budget_bytes; rows beyond it are recomputed every iteration. Conservation per iteration is
+   exact to float64 rounding (the escaped term uses the stored rows' own sums).
+5. Results: receiver patches E_indirect = received flux / area; grid points gather
+   E_indirect(x) = sum_j B_j F(x -> j) with B_j = rho_j (E_direct_j + E_indirect_j), by the same
+   kind of row. Light re-reflected by a lamp (rho > 0) counts as indirect.
+
+Energy balance (in `result.balance`): emitted = sum of absorbed per object + escaped + residual +
+balance_error. The shooting stage adds up exactly; balance_error is the direct stage's
+discretisation: the receivers' centroid sampling of the direct flux against the lamp side's
+hemicube fractions (and the lamp-side sampling, whose standard error is reported).
+light_output_ratio = escaped / bare-lamp flux, where the bare-lamp flux is
+sum_e Phi_e (1 - F_e) / (1 - rho_e F_e) with F_e the lamp's self fraction from the lamp side
+(exact for rho_e = 0; radiosity.md section 3's uniform formula otherwise); escaped_over_emitted
+is escaped / emitted.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import Cancelled, SolverError
+from ..formfactors.analytic import point_triangle_form_factors
+from ..formfactors.raster import rasterize
+from ..formfactors.views import hemicube_flat, hemicube_near, hemicube_views, view_vertices
+from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geometry
+from ..scene import Scene, SolveSettings, validate_scene
+from ..stats import summary
+from .direct import METHODS, RESOLUTION_RANGE, SceneContext, compute_irradiance
+
+EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
+LAMP_RESOLUTION = 64  # lamp-side hemicubes (self, objects, escaped); docs/radiosity.md: F_self at 64 vs 128
+OFFSET_REL = 1e-6  # result points offset along their normal, in scene bounding-sphere radii
+PAIR_BUDGET = 100_000  # (view, triangle) pairs per rasterised chunk
+SEED = 20130519
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass
+class SurfaceResult:
+    name: str
+    points: np.ndarray  # (R, 3) patch centroids or grid points (not offset)
+    normals: np.ndarray
+    areas: np.ndarray | None  # (R,) patch areas; None for a grid
+    e: np.ndarray  # total, lux or W/m2
+    e_direct: np.ndarray
+    e_indirect: np.ndarray
+    stats: dict  # min, mean (area-weighted for receivers), max, u0, ud
+
+
+@dataclass
+class SceneResult:
+    unit: str  # "lux" or "W/m2"
+    flux_unit: str  # "lm" or "W"
+    receivers: list
+    grids: list
+    emitted_flux: float
+    absorbed_flux: dict  # object name -> flux
+    escaped_flux: float
+    residual_flux: float
+    balance_error: float
+    balance_standard_error: float
+    iterations: int
+    converged: bool
+    light_output_ratio: float
+    escaped_over_emitted: float
+    decisions: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    patches: int = 0
+
+
+def check_settings(s: SolveSettings) -> SolveSettings:
+    """Validate and normalise the settings in place (SolverError for bad values)."""
+    if s.method not in METHODS:
+        raise SolverError(f"unknown method {s.method!r}; choose one of {', '.join(METHODS)}")
+    lo, hi = RESOLUTION_RANGE
+    for what in ("resolution", "exchange_resolution"):
+        v = getattr(s, what)
+        if v is None or (not isinstance(v, bool) and v == 0):
+            setattr(s, what, None)
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer)) or not float(v).is_integer() \
+                or not lo <= int(v) <= hi:
+            raise SolverError(f"{what} must be 0 or an integer in {lo}..{hi}, got {v!r}")
+        setattr(s, what, int(v))
+    if not isinstance(s.indirect, (bool, np.bool_)):
+        raise SolverError(f"indirect must be true or false, got {s.indirect!r}")
+    t = s.tolerance
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t < 1:
+        raise SolverError(f"tolerance must be a number in (0, 1), got {t!r}")
+    for what, low in (("max_iterations", 1), ("lamp_samples", 0), ("memory_budget_bytes", 0)):
+        v = getattr(s, what)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise SolverError(f"{what} must be an integer >= {low}, got {v!r}")
+    return s
+
+
+# ---------------------------------------------------------------------------------------------
+# targets of an item buffer: triangles with an object id
+
+
+def targets_context(corners: np.ndarray, centre: np.ndarray | None = None) -> SceneContext:
+    """A SceneContext whose 'emitter' triangles are the given corners (T, 3, 3), recentred on their
+    bounding sphere (or on `centre`), for item buffers over them."""
+    c_w, radius = bounding_sphere(corners.reshape(-1, 3))
+    c_w = c_w if centre is None else np.asarray(centre, dtype=np.float64)
+    verts, inv = np.unique(corners.reshape(-1, 3) - c_w, axis=0, return_inverse=True)
+    tri = inv.reshape(-1, 3)
+    local = verts[tri]
+    cen, nrm, area = triangle_geometry(local)
+    rad = np.sqrt(((local - cen[:, None, :]) ** 2).sum(-1).max(1))
+    off = np.einsum("ti,ti->t", nrm, local[:, 0])
+    return SceneContext(offset=c_w, emit_corners=local, emit_normals=nrm, emit_areas=area, emit_offset=off,
+                        all_vertices=verts, all_tri_idx=tri, n_emit_vertices=len(verts), n_emit=len(tri),
+                        all_planes=np.column_stack([nrm, off]), all_spheres=np.column_stack([cen, rad]),
+                        closed=False, convex=False, centre=np.zeros(3), radius=radius, near=1e-6 * radius)
+
+
+def item_buffer(points, normals, ctx: SceneContext, cull: np.ndarray, n: int):
+    """Hemicube item buffer (Cohen & Greenberg 1985): form factors (R, T) from each point to each
+    target triangle's front side and to its back side, z-buffered against all of them; exact delta
+    form factors, so front + back + nothing = 1 per point. cull: (T,) triangles whose back face is
+    never visible (closed objects) are skipped when back-facing."""
+    p = np.asarray(points, dtype=np.float64) - ctx.offset
+    r, t = len(p), ctx.n_emit
+    views, kind, row0, per = hemicube_views(p, normals, n)
+    qv = view_vertices(views, ctx.all_vertices)
+    flat = hemicube_flat(n)
+    base = np.where(kind == 0, 0, n * n) + row0 * n
+
+    def weight_fn(v, ix, iy):
+        return flat[base[v] + iy * n + ix]
+
+    near = np.repeat(hemicube_near(p, ctx), per)
+    pn = np.einsum("ri,ri->r", p, normals)
+    hv = (ctx.all_vertices @ normals.T - pn[None, :]) > 0  # (V, R): vertex above the horizon
+    ti = ctx.all_tri_idx
+    above = (hv[ti[:, 0]] | hv[ti[:, 1]] | hv[ti[:, 2]]).T
+    front = p @ ctx.emit_normals.T - ctx.emit_offset[None, :] > 0
+    mask = above & (front | ~cull[None, :])
+    pair_view, pair_tri = np.nonzero(np.repeat(mask, per, axis=0))
+    pair_view, pair_tri = _in_frustum(views, qv, ti, pair_view, pair_tri)
+    stats = rasterize(views, qv, ti, pair_view, pair_tri, weight_fn, near)
+    key = (pair_view // per) * t + pair_tri
+    win = np.bincount(key, weights=stats.win_weight, minlength=r * t).reshape(r, t)
+    return np.where(front, win, 0.0), np.where(front, 0.0, win)
+
+
+def _in_frustum(views, qv, tri_idx, pair_view, pair_tri):
+    """Drop (view, triangle) pairs whose three corners lie outside one plane of the view's frustum
+    (u >= x0 w, u <= x1 w, likewise v; the outcodes of Cohen-Sutherland clipping): such a triangle
+    covers none of the view's pixels. The rasteriser would find that too, after projecting and
+    bounding it; this saves that work."""
+    u, v, w = qv[..., 0], qv[..., 1], qv[..., 2]
+    x0, y0 = views.x0[:, None], views.y0[:, None]
+    x1 = x0 + (views.nx * views.dx)[:, None]
+    y1 = y0 + (views.ny * views.dy)[:, None]
+    code = ((u < x0 * w).astype(np.uint8) | ((u > x1 * w) << 1).astype(np.uint8)
+            | ((v < y0 * w) << 2).astype(np.uint8) | ((v > y1 * w) << 3).astype(np.uint8)
+            | ((w <= 0) << 4).astype(np.uint8)).ravel()
+    base = pair_view * qv.shape[1]
+    t = tri_idx[pair_tri]
+    keep = (code[base + t[:, 0]] & code[base + t[:, 1]] & code[base + t[:, 2]]) == 0
+    return pair_view[keep], pair_tri[keep]
+
+
+def _rows(points, normals, ctx, cull, obj, n_obj, n, analytic):
+    """(front (R, T), back per object (R, n_obj)) for one chunk of points."""
+    if analytic:  # nothing can block: exact point-to-triangle factors (all seen from the front)
+        f = point_triangle_form_factors(np.asarray(points) - ctx.offset, normals, ctx.emit_corners,
+                                        ctx.emit_normals)
+        return f, np.zeros((len(points), n_obj))
+    f, b = item_buffer(points, normals, ctx, cull, n)
+    back = np.zeros((len(points), n_obj))
+    for k in range(n_obj):
+        back[:, k] = b[:, obj == k].sum(1)
+    return f, back
+
+
+def _chunk(t: int, analytic: bool) -> int:
+    return max(1, min(64, PAIR_BUDGET // ((1 if analytic else 5) * max(t, 1))))
+
+
+def rows_job(job):
+    """A block of rows as sparse arrays: (data float32, cols int32, lengths, rowsum float64 of the
+    stored float32 values, back per object (R, n_obj), sky (R,))."""
+    points, normals, ctx, cull, obj, n_obj, n, analytic = job
+    parts = []
+    size = _chunk(ctx.n_emit, analytic)
+    for s in range(0, len(points), size):
+        f, back = _rows(points[s:s + size], normals[s:s + size], ctx, cull, obj, n_obj, n, analytic)
+        rr, cc = np.nonzero(f)
+        data = f[rr, cc].astype(np.float32)
+        lengths = np.bincount(rr, minlength=len(f))
+        rowsum = np.bincount(rr, weights=data.astype(np.float64), minlength=len(f))
+        sky = 1.0 - rowsum - back.sum(1)
+        parts.append((data, cc.astype(np.int32), lengths, rowsum, back, sky))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(6))
+
+
+def gather_job(job):
+    """Indirect irradiance at points: sum_j F(x -> j) B_j (front sides only)."""
+    points, normals, ctx, cull, obj, n_obj, n, analytic, b = job
+    out = np.empty(len(points))
+    size = _chunk(ctx.n_emit, analytic)
+    for s in range(0, len(points), size):
+        f, _ = _rows(points[s:s + size], normals[s:s + size], ctx, cull, obj, n_obj, n, analytic)
+        out[s:s + size] = f @ b
+    return out
+
+
+def direct_job(job):
+    emitter, points, normals, kwargs = job
+    r = compute_irradiance(emitter, points, normals, **kwargs)
+    return r.irradiance, r.decisions, r.method, r.resolution
+
+
+def lamp_side_job(job):
+    """Per lamp sample: fractions to each object's front and back sides (R, n_obj) each; analytic
+    (exact) when nothing can block (a convex lamp, no blocking object)."""
+    points, normals, ctx, cull, obj, n_obj, n, analytic = job
+    front = np.zeros((len(points), n_obj))
+    back = np.zeros((len(points), n_obj))
+    size = _chunk(ctx.n_emit, analytic)
+    for s in range(0, len(points), size):
+        if analytic:
+            f = point_triangle_form_factors(points[s:s + size] - ctx.offset, normals[s:s + size],
+                                            ctx.emit_corners, ctx.emit_normals)
+            b = np.zeros_like(f)
+        else:
+            f, b = item_buffer(points[s:s + size], normals[s:s + size], ctx, cull, n)
+        for k in range(n_obj):
+            front[s:s + size, k] = f[:, obj == k].sum(1)
+            back[s:s + size, k] = b[:, obj == k].sum(1)
+    return front, back
+
+
+# ---------------------------------------------------------------------------------------------
+# a process pool that yields as blocks finish
+
+
+def _split(n_items: int, workers: int, per_worker: int = 4):
+    k = max(1, min(n_items, workers * per_worker if workers > 1 else 1))
+    return np.linspace(0, n_items, k + 1).round().astype(int)
+
+
+class Runner:
+    """Runs jobs in-process (workers <= 1) or in one spawn process pool kept for the whole solve;
+    run(fn, jobs) yields (index, result) as jobs finish. close() terminates the pool."""
+
+    def __init__(self, workers: int):
+        self.workers = max(1, int(workers))
+        self.pool = None
+
+    def run(self, fn, jobs):
+        if self.workers <= 1 or len(jobs) <= 1:
+            for i, job in enumerate(jobs):
+                yield i, fn(job)
+            return
+        if self.pool is None:
+            self.pool = mp.get_context("spawn").Pool(self.workers)
+        yield from self.pool.imap_unordered(_indexed, [(fn, i, j) for i, j in enumerate(jobs)])
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+
+def _indexed(arg):
+    fn, i, job = arg
+    return i, fn(job)
+
+
+# ---------------------------------------------------------------------------------------------
+# decisions
+
+
+def can_block(mesh: Mesh, points: np.ndarray, tol: float) -> bool:
+    """False when every point lies on or in front of every triangle plane of the mesh (then no
+    segment between two of the points crosses it); True otherwise."""
+    _, nrm, _ = triangle_geometry(mesh.corners)
+    off = np.einsum("ti,ti->t", nrm, mesh.corners[:, 0])
+    step = max(1, 2_000_000 // max(len(nrm), 1))
+    for s in range(0, len(points), step):
+        if (points[s:s + step] @ nrm.T - off[None, :] < -tol).any():
+            return True
+    return False
+
+
+def sphere_interception(points, normals, weights, centre, radius) -> float:
+    """Upper bound of the weighted fraction of the light leaving the points (Lambertian) that hits
+    a sphere: per point (r/d)^2 (the sphere's form factor seen face on, Modest #?; 1 inside it),
+    0 when the sphere is wholly below the horizon."""
+    d = centre[None, :] - points
+    dist = np.linalg.norm(d, axis=1)
+    h = np.einsum("ri,ri->r", d, normals)
+    f = np.where(dist <= radius, 1.0, (radius / np.maximum(dist, 1e-300)) ** 2)
+    f = np.where(h < -radius, 0.0, f)
+    w = np.asarray(weights, dtype=np.float64)
+    return float((w * f).sum() / w.sum()) if w.sum() > 0 else 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# the solve
+
+
+@dataclass
+class _Patches:
+    centroids: np.ndarray
+    normals: np.ndarray
+    areas: np.ndarray
+    corners: np.ndarray
+    obj: np.ndarray  # object index per patch
+    rho: np.ndarray
+
+
+def _patches(objs, include):
+    parts = []
+    for k, o in enumerate(objs):
+        if include[k]:
+            p = make_patches(o.mesh, o.patch_size_m)
+            parts.append((p.centroids, p.normals, p.areas, p.corners, np.full(len(p), k),
+                          np.full(len(p), o.reflectance)))
+    if not parts:
+        z = np.zeros((0, 3))
+        return _Patches(z, z, np.zeros(0), np.zeros((0, 3, 3)), np.zeros(0, int), np.zeros(0))
+    return _Patches(*(np.concatenate([q[i] for q in parts]) for i in range(6)))
+
+
+def _flux_kwargs(o):
+    return {k: getattr(o, k) for k in ("flux_lm", "flux_w", "exitance_w_m2") if getattr(o, k) is not None}
+
+
+def _emitted(o) -> float:
+    area = float(triangle_geometry(o.mesh.corners)[2].sum())
+    if o.exitance_w_m2 is not None:
+        return float(o.exitance_w_m2) * area
+    return float(o.flux_lm if o.flux_lm is not None else o.flux_w)
+
+
+def scene_steps(scene: Scene, settings: SolveSettings | None = None, workers: int = 1):
+    """Generator form of solve_scene: yields (stage, done, total); returns the SceneResult.
+    Closing the generator (cancel) terminates the worker processes."""
+    runner = Runner(workers)
+    try:
+        return (yield from _scene_steps(scene, settings, workers, runner))
+    finally:
+        runner.close()
+
+
+def _scene_steps(scene, settings, workers, runner):
+    t0 = time.perf_counter()
+    settings = check_settings(settings or SolveSettings())
+    validate_scene(scene)
+    objs = scene.objects
+    n_obj = len(objs)
+    emit_idx = [k for k, o in enumerate(objs) if o.role == "emitter"]
+    indirect = bool(settings.indirect) and any(o.reflectance > 0 for o in objs)
+    allv = np.concatenate([o.mesh.vertices for o in objs] + [g.points for g in scene.grids])
+    centre, radius = bounding_sphere(allv)
+    d_off = OFFSET_REL * radius
+    dec = {"offset_m": d_off}
+    if settings.indirect and not indirect:
+        dec["indirect"] = "skipped: every reflectance is 0 (direct light only)"
+    elif not settings.indirect:
+        dec["indirect"] = "off (indirect = false): reflectances ignored"
+    rho_eff = [o.reflectance if indirect else 0.0 for o in objs]
+
+    # 1. patches: non-emitters, and emitters that reflect; others decided after the direct stage
+    include = [o.role != "emitter" or rho_eff[k] > 0 for k, o in enumerate(objs)]
+    pat = _patches(objs, include)
+    pat.rho = np.array([rho_eff[k] for k in pat.obj]) if len(pat.obj) else pat.rho
+    p_off = pat.centroids + d_off * pat.normals
+    grid_pts = [g.points + d_off * g.normals for g in scene.grids]
+    all_pts = np.concatenate([p_off] + grid_pts) if grid_pts else p_off
+    all_nrm = np.concatenate([pat.normals] + [g.normals for g in scene.grids]) if grid_pts else pat.normals
+    n_pat = len(p_off)
+
+    # 2. direct stage, per emitter
+    e_dir = np.zeros(len(all_pts))
+    dec["emitters"] = {}
+    total_direct = len(emit_idx) * len(all_pts)
+    done = 0
+    for e in emit_idx:
+        o = objs[e]
+        rel = np.concatenate([o.mesh.vertices, all_pts])
+        blockers = [k for k in range(n_obj) if k != e and can_block(objs[k].mesh, rel, 0.5 * d_off)]
+        kw = dict(_flux_kwargs(o), occluders=tuple(objs[k].mesh for k in blockers),
+                  method=settings.method, resolution=settings.resolution)
+        b = _split(len(all_pts), workers) if len(all_pts) else np.zeros(1, int)
+        jobs = [(o.mesh, all_pts[b[i]:b[i + 1]], all_nrm[b[i]:b[i + 1]], kw) for i in range(len(b) - 1)]
+        meth = set()
+        d_dec = {}
+        for i, (irr, dd, m, res) in runner.run(direct_job, jobs):
+            e_dir[b[i]:b[i + 1]] += irr
+            meth.add((m, res))
+            for key, v in dd.items():
+                d_dec[key] = d_dec.get(key, 0) + v if isinstance(v, int) and not isinstance(v, bool) else v
+            done += len(irr)
+            yield "direct", done, total_direct
+        dec["emitters"][o.name] = {
+            "occluders": [objs[k].name for k in blockers],
+            "cannot_block": [objs[k].name for k in range(n_obj) if k != e and k not in blockers],
+            "method": "+".join(sorted(f"{m}" + (f" {r}" if r else "") for m, r in meth)), **d_dec}
+    phi_d = e_dir[:n_pat] * pat.areas  # direct flux per exchange patch (front side)
+    shooters = np.nonzero(pat.rho > 0)[0]
+    u0 = pat.rho * phi_d
+
+    # an emitter without reflectance joins the exchange (absorbing, blocking) where it matters
+    for e in emit_idx:
+        o = objs[e]
+        if include[e]:
+            dec["emitters"][o.name]["exchange"] = "in the exchange: reflectance > 0 (re-emits its light)"
+            continue
+        if not indirect or u0.sum() <= 0:
+            dec["emitters"][o.name]["exchange"] = "left out: no indirect light"
+            continue
+        c, r = bounding_sphere(o.mesh.vertices)
+        f = sphere_interception(p_off[shooters], pat.normals[shooters], u0[shooters], c, r)
+        if f >= settings.tolerance:
+            include[e] = True
+            dec["emitters"][o.name]["exchange"] = (
+                f"in the exchange as an absorber and blocker: its bounding sphere may intercept up to "
+                f"{f:.3g} of the first-bounce reflected flux (>= tolerance {settings.tolerance:g})")
+        else:
+            dec["emitters"][o.name]["exchange"] = (
+                f"left out: its bounding sphere intercepts at most {f:.2g} of the first-bounce "
+                f"reflected flux (< tolerance {settings.tolerance:g})")
+    extra = _patches(objs, [include[k] and objs[k].role == "emitter" and rho_eff[k] == 0 for k in range(n_obj)])
+    if len(extra.areas):
+        pat = _Patches(*(np.concatenate([getattr(pat, f), getattr(extra, f)]) for f in
+                         ("centroids", "normals", "areas", "corners", "obj", "rho")))
+        pat.rho[n_pat:] = 0.0
+        phi_d = np.concatenate([phi_d, np.zeros(len(extra.areas))])
+        u0 = np.concatenate([u0, np.zeros(len(extra.areas))])
+        p_off = np.concatenate([p_off, extra.centroids + d_off * extra.normals])
+    n_ex = len(pat.areas)
+
+    # 3. lamp side: fractions of each emitter's light to each object and to nothing
+    emitted = {objs[e].name: _emitted(objs[e]) for e in emit_idx}
+    lamp = {}
+    all_corners = np.concatenate([o.mesh.corners for o in objs])
+    obj_of_tri = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
+    cull_tri = np.concatenate([np.full(len(o.mesh.triangles), is_closed(o.mesh)) for o in objs])
+    lctx = targets_context(all_corners)
+    for e in emit_idx:
+        o = objs[e]
+        lp = make_patches(o.mesh, o.patch_size_m)
+        k_all = len(lp)
+        idx = np.arange(k_all)
+        if settings.lamp_samples and settings.lamp_samples < k_all:
+            idx = np.sort(np.random.default_rng(SEED).choice(k_all, size=settings.lamp_samples, replace=False))
+        _, lrad = bounding_sphere(o.mesh.vertices)
+        pts = lp.centroids[idx] + OFFSET_REL * lrad * lp.normals[idx]
+        b = _split(len(idx), workers)
+        exact = not dec["emitters"][o.name]["occluders"] and bool(
+            dec["emitters"][o.name].get("emitter_convex"))
+        jobs = [(pts[b[i]:b[i + 1]], lp.normals[idx][b[i]:b[i + 1]], lctx, cull_tri, obj_of_tri, n_obj,
+                 LAMP_RESOLUTION, exact) for i in range(len(b) - 1)]
+        front = np.zeros((len(idx), n_obj))
+        back = np.zeros((len(idx), n_obj))
+        for i, (f, bk) in runner.run(lamp_side_job, jobs):
+            front[b[i]:b[i + 1]], back[b[i]:b[i + 1]] = f, bk
+            yield "lamp balance", int(b[i + 1]), len(idx)
+        a = lp.areas[idx]
+        lamp[e] = dict(front=(a @ front) / a.sum(), back=(a @ back) / a.sum(), a=a, rows_front=front,
+                       rows_back=back, samples=len(idx), patches=k_all)
+        f_self = float(lamp[e]["front"][e] + lamp[e]["back"][e])
+        dec["emitters"][o.name]["lamp_side"] = {
+            "samples": len(idx), "patches": k_all,
+            "form_factors": "analytic: a convex lamp and nothing that can block" if exact else
+            f"hemicube {LAMP_RESOLUTION}",
+            "self_fraction": f_self,
+            "escaped_fraction": float(1.0 - lamp[e]["front"].sum() - lamp[e]["back"].sum())}
+
+    # 4. indirect: rows and Jacobi shooting
+    received = np.zeros(n_ex)
+    absorbed_ind = np.zeros(n_ex)
+    back_abs = np.zeros(n_obj)
+    escaped_ind = 0.0
+    iterations = 0
+    u = u0.copy()
+    total_emitted = float(sum(emitted.values()))
+    analytic = False
+    stored = {}
+    ex_res = settings.exchange_resolution or EXCHANGE_RESOLUTION
+    if indirect and len(shooters) and u.sum() > 0:
+        pts_for_test = np.concatenate([p_off] + grid_pts) if grid_pts else p_off
+        blockers = [objs[k].name for k in range(n_obj) if include[k]
+                    and can_block(objs[k].mesh, pts_for_test, 0.5 * d_off)]
+        analytic = not blockers
+        ectx = targets_context(pat.corners)
+        cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+        dec["exchange"] = {
+            "patches": n_ex, "shooting_patches": int(len(shooters)),
+            "form_factors": ("analytic (exact point-to-triangle): no object can block a patch-to-patch ray"
+                             if analytic else f"hemicube item buffer {ex_res}: "
+                             f"{', '.join(blockers)} can block"),
+            "resolution": None if analytic else ex_res}
+        base_job = (ectx, cull_p, pat.obj, n_obj, ex_res, analytic)
+        sp, sn = p_off[shooters], pat.normals[shooters]
+        b_rows = _split(len(shooters), workers, 8)
+        blocks = [(sp[b_rows[i]:b_rows[i + 1]], sn[b_rows[i]:b_rows[i + 1]]) + base_job
+                  for i in range(len(b_rows) - 1)]
+        stored = {}
+        used = 0
+        rows_done = 0
+        for i, blk in runner.run(rows_job, blocks):
+            size = blk[0].nbytes + blk[1].nbytes
+            if used + size <= settings.memory_budget_bytes:
+                stored[i] = blk
+                used += size
+            rows_done += int(b_rows[i + 1] - b_rows[i])
+            yield "form factors", rows_done, len(shooters)
+        streamed = [i for i in range(len(blocks)) if i not in stored]
+        dec["exchange"]["rows_memory_bytes"] = int(used)
+        dec["exchange"]["rows_stored"] = int(sum(b_rows[j + 1] - b_rows[j] for j in stored))
+        dec["exchange"]["rows_recomputed_per_iteration"] = int(sum(b_rows[j + 1] - b_rows[j] for j in streamed))
+        dense_mb = 8.0 * n_ex * n_ex / 1e6
+        dec["exchange"]["dense_float64_would_be_mb"] = dense_mb
+        while u.sum() >= settings.tolerance * total_emitted and iterations < settings.max_iterations:
+            us = u[shooters]
+            r = np.zeros(n_ex)
+            blks = dict(stored)
+            if streamed:
+                for i, blk in runner.run(rows_job, [blocks[j] for j in streamed]):
+                    blks[streamed[i]] = blk
+            for i, (data, cols, lengths, rowsum, bk, sky) in blks.items():
+                ub = us[b_rows[i]:b_rows[i + 1]]
+                r += np.bincount(cols, weights=data * np.repeat(ub, lengths), minlength=n_ex)
+                escaped_ind += float(ub @ sky)
+                back_abs += ub @ bk
+            received += r
+            absorbed_ind += (1.0 - pat.rho) * r
+            u = pat.rho * r
+            iterations += 1
+            yield f"iteration {iterations}", iterations, settings.max_iterations
+    residual = float(u.sum())
+    converged = residual < settings.tolerance * total_emitted
+
+    # 5. results: a final gather E_ind(x) = sum_j F(x -> j) B_j at receiver centroids and grid
+    # points (smooth per point; the shooting's fluxes stay the balance), stored rows reused
+    bvals = pat.rho * (phi_d + received) / pat.areas
+    recv_obj = [k for k, o in enumerate(objs) if o.role == "receiver"]
+    recv_idx = np.nonzero(np.isin(pat.obj[:n_pat], recv_obj))[0]
+    e_ind_pat = np.zeros(n_ex)
+    e_ind_grid = []
+    if indirect and bvals.any():
+        have = np.zeros(n_ex, dtype=bool)
+        for i, (data, cols, lengths, *_rest) in stored.items():
+            rows = shooters[b_rows[i]:b_rows[i + 1]]
+            rid = np.repeat(np.arange(len(rows)), lengths)
+            e_ind_pat[rows] = np.bincount(rid, weights=data * bvals[cols], minlength=len(rows))
+            have[rows] = True
+        need = recv_idx[~have[recv_idx]]
+        gp = np.concatenate([p_off[need]] + grid_pts)
+        gn = np.concatenate([pat.normals[need]] + [g.normals for g in scene.grids])
+        if len(gp):
+            cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+            b = _split(len(gp), workers)
+            jobs = [(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], ectx, cull_p, pat.obj, n_obj, ex_res, analytic,
+                     bvals) for i in range(len(b) - 1)]
+            out = np.zeros(len(gp))
+            for i, res in runner.run(gather_job, jobs):
+                out[b[i]:b[i + 1]] = res
+                yield "final gather", int(b[i + 1]), len(gp)
+            e_ind_pat[need] = out[:len(need)]
+            s = len(need)
+            for g in scene.grids:
+                e_ind_grid.append(out[s:s + len(g.points)])
+                s += len(g.points)
+    receivers = []
+    for k, o in enumerate(objs):
+        if o.role != "receiver":
+            continue
+        sel = np.nonzero(pat.obj[:n_pat] == k)[0]
+        ed, ei = e_dir[sel], e_ind_pat[sel]
+        receivers.append(_surface(o.name, pat.centroids[sel], pat.normals[sel], pat.areas[sel], ed, ei))
+    grids = []
+    s = n_pat
+    for gi, g in enumerate(scene.grids):
+        ed = e_dir[s:s + len(g.points)]
+        s += len(g.points)
+        ei = e_ind_grid[gi] if e_ind_grid else np.zeros(len(ed))
+        grids.append(_surface(g.name, g.points, g.normals, None, ed, ei))
+
+    # balance
+    absorbed = {o.name: 0.0 for o in objs}
+    direct_abs = (1.0 - pat.rho) * phi_d + absorbed_ind
+    for k, o in enumerate(objs):
+        absorbed[o.name] += float(direct_abs[pat.obj == k].sum()) + float(back_abs[k])
+    escaped_dir = 0.0
+    var = 0.0
+    bare = 0.0
+    receiver_side = np.zeros(n_obj, dtype=bool)
+    receiver_side[np.unique(pat.obj[:n_pat])] = True  # objects whose front-side direct flux is counted at patches
+    for e in emit_idx:
+        phi = emitted[objs[e].name]
+        L = lamp[e]
+        for k, o in enumerate(objs):
+            absorbed[o.name] += phi * float(L["back"][k])
+            if not receiver_side[k]:
+                absorbed[o.name] += phi * float(L["front"][k])
+        sky = 1.0 - L["front"].sum() - L["back"].sum()
+        escaped_dir += phi * sky
+        # sampling standard error of the lamp-side part (ratio estimator, finite population)
+        g = 1.0 - L["rows_front"][:, receiver_side].sum(1)
+        n_s, n_all, a = L["samples"], L["patches"], L["a"]
+        if 1 < n_s < n_all:
+            gm = (a @ g) / a.sum()
+            var += (phi * np.sqrt((a ** 2 * (g - gm) ** 2).sum() * n_s / (n_s - 1) * (1 - n_s / n_all)) / a.sum()) ** 2
+        f_self = float(L["front"][e] + L["back"][e])
+        rho_e = objs[e].reflectance if indirect else 0.0
+        bare += phi * (1.0 - f_self) / (1.0 - rho_e * f_self)
+    escaped = escaped_dir + escaped_ind
+    balance_error = total_emitted - sum(absorbed.values()) - escaped - residual
+    dec["balance"] = {"escaped_direct": escaped_dir, "escaped_indirect": escaped_ind,
+                      "reflected_first_bounce": float(u0.sum())}
+    return SceneResult(
+        unit=scene.result_unit, flux_unit=scene.flux_unit, receivers=receivers, grids=grids,
+        emitted_flux=total_emitted, absorbed_flux=absorbed, escaped_flux=escaped, residual_flux=residual,
+        balance_error=balance_error, balance_standard_error=float(np.sqrt(var)), iterations=iterations,
+        converged=bool(converged or not indirect), light_output_ratio=escaped / bare if bare > 0 else 0.0,
+        escaped_over_emitted=escaped / total_emitted, decisions=dec, seconds=time.perf_counter() - t0,
+        patches=n_ex)
+
+
+def _surface(name, points, normals, areas, ed, ei) -> SurfaceResult:
+    e = ed + ei
+    st = summary(e, areas)
+    st["ud"] = float(st["min"] / st["max"]) if st["max"] > 0 else 0.0
+    return SurfaceResult(name, points, normals, areas, e, ed, ei, st)
+
+
+def solve_scene(scene: Scene, settings: SolveSettings | None = None, progress=None, workers: int = 1) -> SceneResult:
+    """Solve a scene (see the module docstring). progress(stage, done, total) returning False
+    cancels (raises Cancelled); workers > 1 spreads each stage over a spawn process pool (the
+    numbers equal one worker's)."""
+    gen = scene_steps(scene, settings, workers)
+    try:
+        while True:
+            stage, done, total = next(gen)
+            if progress is not None and progress(stage, done, total) is False:
+                gen.close()
+                raise Cancelled(f"cancelled during {stage}")
+    except StopIteration as stop:
+        return stop.value

@@ -1,0 +1,220 @@
+"""Scene radiosity (solver/solves/radiosity.py) against exact enclosures, conservation laws and an
+independent Monte Carlo path tracer (tests/path_tracer.py).
+
+References and tolerances (radiosity.md = /work/shared/reference/radiosity.md):
+- closed enclosure of uniform rho, total flux Phi: area means E = Phi / (S (1 - rho)) and
+  E_ind = rho Phi / (S (1 - rho)) (radiosity.md section 3, CIE 171:2006 5.8). The solve stops with
+  an unshot residual U; all of it would still be absorbed by the walls, so the area mean may be low
+  by at most U / ((1 - rho) S) (a geometric series of the unshot flux), plus the direct stage's
+  centroid error |balance_error| / ((1 - rho) S). The tests assert exactly that bracket.
+- integrating sphere: E_ind = rho Phi / (A (1 - rho)) at every point (F(dA -> A_j) = A_j / A on a
+  sphere); the faceted icosphere's patches are not on the sphere, which costs up to 1.2 % per point
+  (measured at 1280 facets: the spread of sum_j F_ij A/A_j); asserted at 2 %.
+- black room: every emitted lumen is absorbed (CIE 171:2006 5.4): sum E A = Phi to the centroid
+  rule's error of the point-source closed form on the same patches (computed here independently).
+- sphere with a port, emitting inner wall of reflectance rho: escape = p / (1 - rho (1 - p)) exactly,
+  p the port's share of the form factor (the same from every element of a sphere).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solver import compute_irradiance
+from solver.errors import Cancelled, SolverError
+from solver.mesh import Mesh, make_patches
+from solver.scene import Grid, Scene, SceneObject, SolveSettings
+from solver.solves import radiosity as R
+from solver.solves.radiosity import solve_scene
+
+from path_tracer import Scene as MCScene
+
+
+def box(lo, hi, inward=False, name="box"):
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
+    quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
+    t = np.array([tri for q in quads for tri in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])])
+    return Mesh(v, np.ascontiguousarray(t[:, ::-1] if inward else t), None, name)
+
+
+def icosphere(radius, subdiv, inward=False, name="sphere"):
+    g = (1 + 5 ** 0.5) / 2
+    v = [[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0], [0, -1, g], [0, 1, g], [0, -1, -g], [0, 1, -g],
+         [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]]
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+         [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+         [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    v = [np.array(p, float) / np.linalg.norm(p) for p in v]
+    for _ in range(subdiv):
+        cache, nf = {}, []
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                m = v[a] + v[b]
+                v.append(m / np.linalg.norm(m))
+                cache[key] = len(v) - 1
+            return cache[key]
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            nf += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        f = nf
+    t = np.array(f)
+    return Mesh(np.array(v) * radius, np.ascontiguousarray(t[:, ::-1] if inward else t), None, name)
+
+
+def lamp_box(centre, half, name="Lamp"):
+    c = np.asarray(centre, float)
+    return box(c - half, c + half, False, name)
+
+
+def globe(centre, radius, name="Lamp", subdiv=3):
+    """A nearly isotropic convex lamp: an icosphere of 1280 facets (subdiv 3)."""
+    m = icosphere(radius, subdiv, name=name)
+    return Mesh(m.vertices + np.asarray(centre, float), m.triangles, None, name)
+
+
+def cube_scene(rho, flux=1e4, patch=1.0, lamp_half=0.01):
+    room = box((0, 0, 0), (4, 4, 4), True, "Room")
+    return Scene([SceneObject("Lamp", globe((2, 2, 2), lamp_half), "emitter", flux_lm=flux),
+                  SceneObject("Room", room, "receiver", reflectance=rho, patch_size_m=patch)])
+
+
+def centroid_rule(patch, phi=1e4):
+    """Independent: the centroid rule applied to an isotropic point source's closed form
+    E = I h / d^3 (I = Phi / 4 pi) on the cube's patches: the discretisation error the direct stage
+    must show for a tiny globe lamp (1 cm radius 2 m away: (r/d)^2 = 2.5e-5 from a point source).
+    The globe's facets make its intensity deviate by at most globe_anisotropy() from isotropic, so
+    the two sums may differ by that fraction of Phi (both integrate exactly to Phi)."""
+    p = make_patches(box((0, 0, 0), (4, 4, 4), True), patch)
+    d = p.centroids - 2.0
+    dist = np.linalg.norm(d, axis=1)
+    e_pt = phi / (4 * np.pi) * np.abs((d * p.normals).sum(1)) / dist ** 3
+    return float((e_pt * p.areas).sum())
+
+
+def globe_anisotropy():
+    """max |I(d) / mean I - 1| over 20,000 directions of the faceted globe: I = sum max(n.d, 0) A."""
+    c = globe((0, 0, 0), 1.0).corners
+    cr = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    d = np.random.default_rng(0).normal(size=(20000, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    i = (np.maximum(d @ cr.T, 0)).sum(1)
+    return float(np.abs(i / i.mean() - 1).max())
+
+
+def balance_sum(r):
+    return sum(r.absorbed_flux.values()) + r.escaped_flux + r.residual_flux + r.balance_error
+
+
+# ---------------------------------------------------------------------------------------------
+# enclosures with exact answers
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.8])
+def test_closed_cube_area_mean_matches_closed_form(rho):
+    r = solve_scene(cube_scene(rho), SolveSettings(lamp_samples=0))
+    rec = r.receivers[0]
+    s = rec.areas.sum()
+    assert s == pytest.approx(96.0)
+    assert r.decisions["exchange"]["form_factors"].startswith("analytic")  # nothing blocks
+    assert "left out" in r.decisions["emitters"]["Lamp"]["exchange"]
+    exact = 1e4 / (s * (1 - rho))
+    # the flux the walls absorbed is (1 - rho) x their area-mean irradiance (the shooting's fluxes)
+    mean = r.absorbed_flux["Room"] / ((1 - rho) * s)
+    low = (r.residual_flux / (1 - rho) + abs(r.balance_error) + r.escaped_flux) / ((1 - rho) * s)
+    high = abs(r.balance_error) / ((1 - rho) * s)
+    assert exact - low - 1e-9 * exact <= mean <= exact + high + 1e-9 * exact
+    assert r.residual_flux < 1e-3 * 1e4  # the stopping rule
+    # per patch, E_indirect is a final gather at the centroid: its area mean differs from the flux
+    # by the centre-point factors' non-reciprocity (view_factors.md 4.3: +7 % at a distance of 2
+    # patch sizes, less beyond; most of a cube wall's flux comes from farther): measured 0.6 % at
+    # 1 m patches, asserted 1.5 %
+    exact_ind = rho * 1e4 / (s * (1 - rho))
+    mean_ind = float((rec.e_indirect * rec.areas).sum() / s)
+    assert mean_ind == pytest.approx(exact_ind, rel=0.015)
+    # balance_error is the direct stage's centroid rule: that of a point source's closed form
+    assert r.balance_error == pytest.approx(1e4 - centroid_rule(1.0), abs=(globe_anisotropy() + 1e-4) * 1e4)
+    assert balance_sum(r) == pytest.approx(1e4, rel=1e-12)
+
+
+def test_tight_tolerance_closes_the_gap():
+    r = solve_scene(cube_scene(0.8), SolveSettings(tolerance=1e-7, lamp_samples=0, max_iterations=500))
+    mean = r.absorbed_flux["Room"] / (0.2 * 96.0)
+    exact = 1e4 / (96.0 * 0.2)
+    # what is left: the direct centroid error only (|balance_error| / ((1 - rho) S)) and 1e-7 x Phi
+    assert abs(mean - exact) <= (abs(r.balance_error) + 1e-6 * 1e4) / (0.2 * 96.0)
+    assert r.residual_flux < 1e-7 * 1e4 and r.converged
+
+
+def test_iteration_cap_and_tolerance_are_respected():
+    r = solve_scene(cube_scene(0.8), SolveSettings(max_iterations=3, lamp_samples=0))
+    assert r.iterations == 3 and not r.converged
+    assert r.residual_flux == pytest.approx(1e4 * 0.8 ** 4, rel=0.02)  # closed room: U_k = rho^(k+1) Phi
+    for tol in (1e-2, 1e-4):
+        r = solve_scene(cube_scene(0.5), SolveSettings(tolerance=tol, lamp_samples=0))
+        assert r.converged and r.residual_flux < tol * 1e4
+        # and it did not run longer than needed: one iteration less would not have met it
+        assert r.residual_flux / 0.5 >= tol * 1e4 * 0.999
+
+
+def test_black_room_absorbs_everything():
+    """CIE 171:2006 5.4: all flux is absorbed; Phi / 6 per face of the cube."""
+    r = solve_scene(cube_scene(0.0, patch=0.25), SolveSettings(lamp_samples=0))
+    assert r.iterations == 0 and r.escaped_flux == pytest.approx(0.0, abs=1e-9)
+    rec = r.receivers[0]
+    got = float((rec.e * rec.areas).sum())
+    rule = centroid_rule(0.25)
+    p = make_patches(box((0, 0, 0), (4, 4, 4), True), 0.25)
+    assert got == pytest.approx(rule, abs=(globe_anisotropy() + 1e-4) * 1e4)
+    assert r.absorbed_flux["Room"] == pytest.approx(got, rel=1e-12)
+    assert r.balance_error == pytest.approx(1e4 - got, abs=1e-6)
+    for face in range(6):
+        sel = np.abs(p.normals[:, face // 2] ) > 0.5
+        sel &= (p.centroids[:, face // 2] < 2) == (face % 2 == 0)
+        assert float((rec.e[sel] * rec.areas[sel]).sum()) == pytest.approx(1e4 / 6, rel=2e-3)
+
+
+def test_integrating_sphere_per_point():
+    rho, phi, radius = 0.8, 1000.0, 0.5
+    shell = icosphere(radius, 3, inward=True, name="Sphere")
+    sc = Scene([SceneObject("Lamp", globe((0, 0, 0), 0.005, subdiv=1), "emitter", flux_lm=phi),
+                SceneObject("Sphere", shell, "receiver", reflectance=rho)],
+               [Grid("Inside", np.array([[0.2, 0.0, 0.0], [0.0, -0.3, 0.1]]),
+                     np.array([[1.0, 0, 0], [0, 0, -1.0]]))])
+    r = solve_scene(sc, SolveSettings(tolerance=1e-6, lamp_samples=0, max_iterations=200))
+    rec = r.receivers[0]
+    area = rec.areas.sum()
+    e_ind = rho * (phi - abs(r.balance_error)) / (area * (1 - rho))
+    assert np.abs(rec.e_indirect / e_ind - 1).max() < 0.02
+    # a point inside sees the wall's uniform radiosity B = E_ind / rho x rho ... = rho E_total
+    b = rho * (rec.e * rec.areas).sum() / area
+    assert np.abs(r.grids[0].e_indirect / b - 1).max() < 0.02
+
+
+def test_sphere_with_port_emitter_re_emits():
+    """Emitting inner wall of reflectance rho, port fraction p: escape p / (1 - rho (1 - p))."""
+    shell = icosphere(0.5, 2, inward=True)
+    cen = shell.corners.mean(1)
+    keep = cen[:, 2] < 0.5 * np.cos(np.radians(35))
+    lamp = Mesh(shell.vertices, shell.triangles[keep], None, "Shell")
+    area_all = 0.5 * np.linalg.norm(np.cross(shell.corners[:, 1] - shell.corners[:, 0],
+                                             shell.corners[:, 2] - shell.corners[:, 0]), axis=1)
+    p = float(area_all[~keep].sum() / area_all.sum())
+    for rho in (0.0, 0.6):
+        sc = Scene([SceneObject("Shell", lamp, "emitter", flux_w=100.0, reflectance=rho)])
+        r = solve_scene(sc, SolveSettings(tolerance=1e-6, lamp_samples=0, method="hemicube",
+                                          resolution=64, max_iterations=200))
+        print(rho, r.escaped_over_emitted, p / (1 - rho * (1 - p)), r.decisions)
+        exact = p / (1 - rho * (1 - p))
+        # the faceted shell's elements see the port under slightly different factors (the A_j / A
+        # rule holds on the true sphere): measured spread of the rho = 0 escape 1 %, asserted 3 %
+        assert r.escaped_over_emitted == pytest.approx(exact, rel=0.03)
+        assert balance_sum(r) == pytest.approx(100.0, rel=1e-12)
+        if rho == 0.0:
+            esc0 = r.escaped_over_emitted
+    # the re-emission raises the escape by the closed form's ratio (the facet error cancels)
+    ratio = (p / (1 - 0.6 * (1 - p))) / p
+    assert r.escaped_over_emitted / esc0 == pytest.approx(ratio, rel=0.01)
