@@ -207,10 +207,9 @@ def test_sphere_with_port_emitter_re_emits():
         sc = Scene([SceneObject("Shell", lamp, "emitter", flux_w=100.0, reflectance=rho)])
         r = solve_scene(sc, SolveSettings(tolerance=1e-6, lamp_samples=0, method="hemicube",
                                           resolution=64, max_iterations=200))
-        print(rho, r.escaped_over_emitted, p / (1 - rho * (1 - p)), r.decisions)
         exact = p / (1 - rho * (1 - p))
         # the faceted shell's elements see the port under slightly different factors (the A_j / A
-        # rule holds on the true sphere): measured spread of the rho = 0 escape 1 %, asserted 3 %
+        # rule holds on the true sphere): measured +0.8 % (rho = 0) and +0.7 % (rho = 0.6), asserted 3 %
         assert r.escaped_over_emitted == pytest.approx(exact, rel=0.03)
         assert balance_sum(r) == pytest.approx(100.0, rel=1e-12)
         if rho == 0.0:
@@ -218,3 +217,217 @@ def test_sphere_with_port_emitter_re_emits():
     # the re-emission raises the escape by the closed form's ratio (the facet error cancels)
     ratio = (p / (1 - 0.6 * (1 - p))) / p
     assert r.escaped_over_emitted / esc0 == pytest.approx(ratio, rel=0.01)
+
+
+# ---------------------------------------------------------------------------------------------
+# a small office-like room: lamps, a table, reflectances
+
+
+def room_scene(rho=(0.7, 0.5, 0.2), table_rho=0.3, lamps=((1.0, 1.5),), patch=0.5, table=True,
+               flux=1000.0):
+    """A 3 x 3 x 2.5 m room (floor, ceiling, walls as separate receivers), flat 0.4 x 0.4 m panel
+    lamps 2.2 m high emitting downward, a 1 x 1 m table (a 5 cm slab at 0.7 m), a grid at 0.85 m."""
+    objs = []
+    for k, (x, y) in enumerate(lamps):
+        v = np.array([[x - .2, y - .2, 2.2], [x + .2, y - .2, 2.2], [x + .2, y + .2, 2.2], [x - .2, y + .2, 2.2]])
+        objs.append(SceneObject(f"Lamp{k}", Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), None, f"Lamp{k}"),
+                                "emitter", flux_lm=flux))
+    room = box((0, 0, 0), (3, 3, 2.5), True)
+    c = room.corners
+    z = c[:, :, 2]
+    parts = {"Floor": (z < 1e-9).all(1), "Ceiling": (z > 2.5 - 1e-9).all(1)}
+    parts["Walls"] = ~(parts["Floor"] | parts["Ceiling"])
+    for (name, sel), r_ in zip(parts.items(), (rho[2], rho[0], rho[1])):
+        objs.append(SceneObject(name, Mesh(room.vertices, room.triangles[sel], None, name), "receiver",
+                                reflectance=r_, patch_size_m=patch))
+    if table:
+        objs.append(SceneObject("Table", box((1.0, 1.0, 0.65), (2.0, 2.0, 0.7), name="Table"), "occluder",
+                                reflectance=table_rho, patch_size_m=patch))
+    xs = np.array([0.4, 1.5, 2.6])
+    gp = np.array([[x, y, 0.85] for y in xs for x in xs])
+    return Scene(objs, [Grid("Work", gp, np.tile([0.0, 0, 1], (len(gp), 1)))])
+
+
+def mc_reference(scene, paths, seed=3):
+    """The same scene for the path tracer: triangles, reflectance and exitance per triangle."""
+    corners, rho, m = [], [], []
+    for o in scene.objects:
+        c = o.mesh.corners
+        corners.append(c)
+        rho.append(np.full(len(c), o.reflectance))
+        area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1).sum()
+        m.append(np.full(len(c), (o.flux_lm or 0.0) / area))
+    mc = MCScene(np.concatenate(corners), np.concatenate(rho), np.concatenate(m))
+    g = scene.grids[0]
+    return mc.irradiance(g.points, g.normals, paths=paths, seed=seed)
+
+
+def test_every_rho_zero_gives_the_direct_numbers_exactly():
+    sc = room_scene(rho=(0, 0, 0), table_rho=0.0)
+    r = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=32))
+    assert "skipped" in r.decisions["indirect"] and r.iterations == 0
+    lamp = sc.objects[0]
+    occ = [o.mesh for o in sc.objects if o.name in r.decisions["emitters"]["Lamp0"]["occluders"]]
+    assert [o for o in r.decisions["emitters"]["Lamp0"]["occluders"]] == ["Table"]  # walls cannot block
+    d = r.decisions["offset_m"]
+    for rec in r.receivers + r.grids:
+        ref = compute_irradiance(lamp.mesh, rec.points + d * rec.normals, rec.normals, flux_lm=1000.0,
+                                 occluders=occ, method="hemicube")
+        np.testing.assert_array_equal(rec.e_direct, ref.irradiance)
+        np.testing.assert_array_equal(rec.e, ref.irradiance)
+        assert not rec.e_indirect.any()
+    # indirect = false ignores the reflectances: the same numbers
+    r2 = solve_scene(room_scene(), SolveSettings(method="hemicube", lamp_samples=32, indirect=False))
+    for a, b in zip(r.receivers + r.grids, r2.receivers + r2.grids):
+        np.testing.assert_array_equal(a.e, b.e)
+
+
+def test_two_lamps_give_the_sum_of_each_alone():
+    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5))), SolveSettings(method="hemicube", lamp_samples=16))
+    singles = []
+    for k in (0, 1):
+        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)))
+        other = sc.objects[1 - k]
+        other.role, other.flux_lm = "occluder", None  # the other lamp still blocks and absorbs
+        singles.append(solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16)))
+    for i, s in enumerate(both.receivers + both.grids):
+        a = singles[0].receivers + singles[0].grids
+        b = singles[1].receivers + singles[1].grids
+        # direct: exactly the sum (each emitter's stage sees the same occluders)
+        np.testing.assert_allclose(s.e_direct, a[i].e_direct + b[i].e_direct, rtol=1e-12, atol=1e-12)
+        # indirect: linear in the sources too, to the stopping tolerance (0.1 % of the flux)
+        np.testing.assert_allclose(s.e_indirect, a[i].e_indirect + b[i].e_indirect,
+                                   rtol=0.0, atol=5e-3 * s.e_indirect.max())
+    assert both.emitted_flux == pytest.approx(2000.0)
+
+
+def test_table_shadows_the_floor_and_reflections_fill_it():
+    r = solve_scene(room_scene(), SolveSettings(method="hemicube", lamp_samples=32))
+    floor = r.receivers[0]
+    assert floor.name == "Floor"
+    under = ((floor.points[:, :2] > 1.1) & (floor.points[:, :2] < 1.9)).all(1)
+    assert under.sum() >= 2
+    # the lamp (1.0, 1.5) is above the table's edge: the floor under the table's middle gets no direct
+    mid = under & (floor.points[:, 0] > 1.45)
+    assert mid.any() and floor.e_direct[mid].max() < 1e-9
+    # outside the table's shadow (the lamp's centre projects the table 1.44x larger) all is lit
+    x, y = floor.points[:, 0], floor.points[:, 1]
+    lit = (x < 0.9) | (x > 2.5) | (y < 0.7) | (y > 2.3)
+    assert floor.e_direct[lit].min() > 5.0
+    # and the indirect light reaches it (walls and the table's underside do not; the floor does)
+    assert floor.e_indirect[mid].min() > 1.0
+    # without the table the same points are lit directly
+    r0 = solve_scene(room_scene(table=False), SolveSettings(method="hemicube", lamp_samples=32))
+    assert r0.receivers[0].e_direct[mid].min() > 15.0
+    # the balance adds up to its stated terms
+    assert balance_sum(r) == pytest.approx(1000.0, rel=1e-12)
+    assert abs(r.balance_error) < 0.02 * 1000.0
+
+
+def test_reciprocity_of_item_buffer_rows():
+    """A_i F_ij = A_j F_ji for the hemicube item buffer's patch factors in an empty room (partial
+    occlusion makes centre-point factors non-reciprocal by any amount), over pairs at least 5 patch
+    sizes apart (the exact centre-point factors are then reciprocal to 0.6 %, flux-weighted;
+    view_factors.md 4.3), on 150 patches. The asymmetry comes from pixel aliasing: each factor is
+    off by the hemicube error e (measured here against the exact analytic factors), so the
+    flux-weighted asymmetry is at most 2 e + 1 %; aliasing scales with the pixel size, so
+    quadrupling N must cut it by more than 2.5x (measured 4.2x on the whole room: 19.7 % at N = 64,
+    4.7 % at 256; a 0.3 m patch 3 m away spans 3 pixels at 64, 13 at 256, view_factors.md 4.2)."""
+    sc = room_scene(rho=(0.5, 0.5, 0.5), patch=0.5, table=False)
+    parts = [make_patches(o.mesh, o.patch_size_m) for o in sc.objects if o.role != "emitter"]
+    corners = np.concatenate([p.corners for p in parts])
+    cen = np.concatenate([p.centroids for p in parts])
+    nrm = np.concatenate([p.normals for p in parts])
+    area = np.concatenate([p.areas for p in parts])
+    sub = np.sort(np.random.default_rng(5).choice(len(area), 150, replace=False))
+    ctx = R.targets_context(corners)
+    pts = cen[sub] + 1e-6 * nrm[sub]
+    a = area[sub]
+    far = np.linalg.norm(cen[sub][:, None] - cen[sub][None], axis=2) >= 5 * np.sqrt(area.max())
+    exact = R.point_triangle_form_factors(pts - ctx.offset, nrm[sub], ctx.emit_corners, ctx.emit_normals)
+    ae = a[:, None] * exact[:, sub]
+    assert np.abs(ae - ae.T)[far].sum() / ae[far].sum() < 0.01
+    asym = {}
+    for n in (64, 256):
+        f, back = R.item_buffer(pts, nrm[sub], ctx, np.ones(len(area), dtype=bool), n)
+        assert np.all(f.sum(1) + back.sum(1) <= 1 + 1e-9) and f.sum(1).min() > 0.999  # closed room
+        af = a[:, None] * f[:, sub]
+        asym[n] = np.abs(af - af.T)[far].sum() / af[far].sum()
+        err = np.abs(f[:, sub] - exact[:, sub])[far].sum() / exact[:, sub][far].sum()
+        assert asym[n] <= 2 * err + 0.01
+    assert asym[256] < asym[64] / 2.5 and asym[256] < 0.08
+
+
+def test_against_an_independent_path_tracer():
+    """Grid at 0.85 m in the room with a table: hemilux (hybrid direct: exact analytic factors times
+    z-buffer visibility; exchange hemicube 64, 0.35 m patches) against tests/path_tracer.py (no
+    shared code). Tolerance per point: 3 standard errors of the Monte Carlo mean plus 3 % of E
+    (the indirect part's discretisation: within 3 % of its value at half the patch size in
+    test_convergence; the indirect is a quarter of E here, so 3 % of E leaves room for 12 % of it
+    at one point). (The hemicube 128 direct is 5 % low at the two points 0.5 m beside the lamp's
+    axis, where the panel is seen across the hemicube's face edges; hybrid agrees with the tracer's
+    direct part to 0.3 %.)"""
+    sc = room_scene(patch=0.35)
+    r = solve_scene(sc, SolveSettings(method="hybrid", lamp_samples=32, tolerance=1e-4))
+    e, se, ed, ei = mc_reference(sc, paths=3000)
+    g = r.grids[0]
+    tol = 3 * se + 0.03 * e
+    assert np.all(np.abs(g.e - e) <= tol), (g.e, e, se)
+    # the indirect part alone, which is the radiosity solve's own: 3 SE + 5 %
+    assert np.abs(g.e_indirect - ei).mean() <= 0.05 * ei.mean() + 3 * se.mean()
+
+
+def test_convergence_in_patch_size_and_resolution():
+    """The indirect grid illuminance converges: differences shrink as the patches halve and the
+    exchange hemicube doubles."""
+    vals = {}
+    for patch in (0.8, 0.4, 0.2):
+        r = solve_scene(room_scene(patch=patch), SolveSettings(method="hemicube", lamp_samples=16, tolerance=1e-4))
+        vals[patch] = r.grids[0].e_indirect
+    d1 = np.abs(vals[0.8] - vals[0.2]).mean()
+    d2 = np.abs(vals[0.4] - vals[0.2]).mean()
+    assert d2 < d1 and d2 < 0.03 * vals[0.2].mean()
+    res = {}
+    for n in (16, 32, 128):
+        r = solve_scene(room_scene(patch=0.4), SolveSettings(method="hemicube", lamp_samples=16,
+                                                             tolerance=1e-4, exchange_resolution=n))
+        res[n] = r.grids[0].e_indirect
+    assert np.abs(res[32] - res[128]).mean() < np.abs(res[16] - res[128]).mean()
+    assert np.abs(res[32] - res[128]).mean() < 0.03 * res[128].mean()
+
+
+def test_memory_budget_streams_rows_with_the_same_answer():
+    sc = room_scene(patch=0.6)
+    a = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16))
+    b = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", lamp_samples=16,
+                                                         memory_budget_bytes=0))
+    assert b.decisions["exchange"]["rows_stored"] == 0 and a.decisions["exchange"]["rows_recomputed_per_iteration"] == 0
+    for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
+        np.testing.assert_allclose(x.e, y.e, rtol=1e-8)  # the same rows summed in another order
+    assert a.iterations == b.iterations
+
+
+def test_workers_give_the_same_numbers():
+    sc = room_scene(patch=0.6)
+    a = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16), workers=1)
+    b = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", lamp_samples=16), workers=2)
+    for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
+        np.testing.assert_allclose(x.e, y.e, rtol=1e-12, atol=1e-12)
+
+
+def test_cancel_and_bad_input():
+    calls = []
+
+    def progress(stage, done, total):
+        calls.append(stage)
+        return not stage.startswith("iteration")
+
+    with pytest.raises(Cancelled):
+        solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", lamp_samples=8), progress=progress)
+    assert "direct" in calls and "form factors" in calls
+    sc = room_scene()
+    sc.objects[1].reflectance = 1.0
+    with pytest.raises(SolverError, match="reflectance"):
+        solve_scene(sc)
+    with pytest.raises(SolverError, match="tolerance"):
+        solve_scene(room_scene(), SolveSettings(tolerance=0))
