@@ -283,13 +283,14 @@ def test_every_rho_zero_gives_the_direct_numbers_exactly():
 
 
 def test_two_lamps_give_the_sum_of_each_alone():
-    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5))), SolveSettings(method="hemicube", lamp_samples=16))
+    st = SolveSettings(method="hemicube", resolution=64, lamp_samples=16)
+    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8), st)
     singles = []
     for k in (0, 1):
-        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)))
+        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8)
         other = sc.objects[1 - k]
         other.role, other.flux_lm = "occluder", None  # the other lamp still blocks and absorbs
-        singles.append(solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16)))
+        singles.append(solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16)))
     for i, s in enumerate(both.receivers + both.grids):
         a = singles[0].receivers + singles[0].grids
         b = singles[1].receivers + singles[1].grids
@@ -381,15 +382,16 @@ def test_convergence_in_patch_size_and_resolution():
     """The indirect grid illuminance converges: differences shrink as the patches halve and the
     exchange hemicube doubles."""
     vals = {}
-    for patch in (0.8, 0.4, 0.2):
-        r = solve_scene(room_scene(patch=patch), SolveSettings(method="hemicube", lamp_samples=16, tolerance=1e-4))
+    for patch in (1.2, 0.6, 0.3):
+        r = solve_scene(room_scene(patch=patch), SolveSettings(method="hemicube", resolution=64,
+                                                               lamp_samples=16, tolerance=1e-4))
         vals[patch] = r.grids[0].e_indirect
-    d1 = np.abs(vals[0.8] - vals[0.2]).mean()
-    d2 = np.abs(vals[0.4] - vals[0.2]).mean()
-    assert d2 < d1 and d2 < 0.03 * vals[0.2].mean()
+    d1 = np.abs(vals[1.2] - vals[0.3]).mean()
+    d2 = np.abs(vals[0.6] - vals[0.3]).mean()
+    assert d2 < d1 and d2 < 0.03 * vals[0.3].mean()
     res = {}
     for n in (16, 32, 128):
-        r = solve_scene(room_scene(patch=0.4), SolveSettings(method="hemicube", lamp_samples=16,
+        r = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
                                                              tolerance=1e-4, exchange_resolution=n))
         res[n] = r.grids[0].e_indirect
     assert np.abs(res[32] - res[128]).mean() < np.abs(res[16] - res[128]).mean()
@@ -397,9 +399,9 @@ def test_convergence_in_patch_size_and_resolution():
 
 
 def test_memory_budget_streams_rows_with_the_same_answer():
-    sc = room_scene(patch=0.6)
-    a = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16))
-    b = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", lamp_samples=16,
+    sc = room_scene(patch=0.8)
+    a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16))
+    b = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
                                                          memory_budget_bytes=0))
     assert b.decisions["exchange"]["rows_stored"] == 0 and a.decisions["exchange"]["rows_recomputed_per_iteration"] == 0
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
@@ -408,9 +410,10 @@ def test_memory_budget_streams_rows_with_the_same_answer():
 
 
 def test_workers_give_the_same_numbers():
-    sc = room_scene(patch=0.6)
-    a = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=16), workers=1)
-    b = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", lamp_samples=16), workers=2)
+    sc = room_scene(patch=0.8)
+    a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16), workers=1)
+    b = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=16),
+                    workers=2)
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
         np.testing.assert_allclose(x.e, y.e, rtol=1e-12, atol=1e-12)
 
