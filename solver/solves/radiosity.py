@@ -480,7 +480,8 @@ def _scene_steps(scene, settings, workers, runner):
     lamp = {}
     all_corners = np.concatenate([o.mesh.corners for o in objs])
     obj_of_tri = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
-    cull_tri = np.concatenate([np.full(len(o.mesh.triangles), is_closed(o.mesh)) for o in objs])
+    closed_obj = np.array([is_closed(o.mesh) for o in objs])
+    cull_tri = closed_obj[obj_of_tri]
     lctx = targets_context(all_corners)
     for e in emit_idx:
         o = objs[e]
@@ -529,7 +530,7 @@ def _scene_steps(scene, settings, workers, runner):
                     and can_block(objs[k].mesh, pts_for_test, 0.5 * d_off)]
         analytic = not blockers
         ectx = targets_context(pat.corners)
-        cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+        cull_p = closed_obj[pat.obj]
         dec["exchange"] = {
             "patches": n_ex, "shooting_patches": int(len(shooters)),
             "form_factors": ("analytic (exact point-to-triangle): no object can block a patch-to-patch ray"
@@ -595,7 +596,7 @@ def _scene_steps(scene, settings, workers, runner):
         gp = np.concatenate([p_off[need]] + grid_pts)
         gn = np.concatenate([pat.normals[need]] + [g.normals for g in scene.grids])
         if len(gp):
-            cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+            cull_p = closed_obj[pat.obj]
             b = _split(len(gp), workers)
             jobs = [(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], ectx, cull_p, pat.obj, n_obj, ex_res, analytic,
                      bvals) for i in range(len(b) - 1)]
