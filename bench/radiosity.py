@@ -37,8 +37,8 @@ OFFICE = ROOT / "blend_scenes" / "office"
 def scene_text(patch_room: float, patch_desk: float, exchange: int, method: str, resolution: int,
                tolerance: float) -> str:
     t = (OFFICE / "office.toml").read_text()
-    t = re.sub(r"patch_size = 0\.25", f"patch_size = {patch_room}", t)
-    t = re.sub(r"patch_size = 0\.1\b", f"patch_size = {patch_desk}", t)
+    t = re.sub(r"patch_size = 0\.4\b", f"patch_size = {patch_room}", t)
+    t = re.sub(r"patch_size = 0\.25\b", f"patch_size = {patch_desk}", t)
     t = t.replace('method = "auto"', f'method = "{method}"\nresolution = {resolution}\n'
                   f'exchange_resolution = {exchange}')
     t = t.replace("tolerance = 0.001", f"tolerance = {tolerance}")
@@ -77,9 +77,16 @@ def main(argv=None):
     ap.add_argument("--sizes", default="1000,4000,16000")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--reference-patch", type=float, default=0.1)
+    ap.add_argument("--scaling-only", action="store_true", help="only the time / memory table")
     a = ap.parse_args(argv)
     print(f"# bench/radiosity.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
           f"{os.cpu_count()} cores, workers {a.workers}")
+    if not a.scaling_only:
+        accuracy(a)
+    scaling(a)
+
+
+def accuracy(a):
     ref = run(a.reference_patch, 0.05, 128, "focused", 96, 1e-5, a.workers)
     print(f"reference: room patches {a.reference_patch} m, desk 0.05 m, exchange 128, focused 96, "
           f"tolerance 1e-5: {ref['patches']} patches, {ref['wall']:.1f} s (load {ref['load']:.1f}); "
@@ -95,12 +102,16 @@ def main(argv=None):
         irms = 100 * float(np.sqrt((((r["e_ind"] - ref["e_ind"]) / ref["e"]) ** 2).mean()))
         print(f"| {patch} | {ex} | {meth} | {r['patches']} | {rms:.3f} | {mx:.3f} | {irms:.3f} | "
               f"{r['wall']:.1f} | {r['peak_mb']:.0f} | {r['load']:.1f} |", flush=True)
+
+
+def scaling(a):
     print("\n| target patches | room patch m | patches | wall s | peak MB | load | growth per doubling |")
     print("|---|---|---|---|---|---|---|")
     prev = None
-    area = 2 * (4 * 3) + 2 * (4 + 3) * 2.8  # room area, m2; a patch of edge h has area ~h^2 / 2
     for n in [int(x) for x in a.sizes.split(",")]:
-        h = float(np.sqrt(2 * area / n))
+        # make_patches cuts each room triangle (hypotenuse about 5 m) into k^2 with k = 5 / h, and
+        # the 12 room triangles dominate: n = 12 k^2 + desk and ballasts (about 800 at h >= 0.25)
+        h = 5.0 / np.sqrt(max(n - 800, 200) / 12.0)
         r = run(round(h, 4), max(0.05, round(h, 4)), 64, "auto", 0, 1e-3, a.workers)
         g = ""
         if prev is not None:

@@ -156,25 +156,25 @@ name = "Floor"
 mesh = "room_floor.obj"
 role = "receiver"
 reflectance = 0.2
-patch_size = 0.25
+patch_size = 0.4
 [[object]]
 name = "Ceiling"
 mesh = "room_ceiling.obj"
 role = "receiver"
 reflectance = 0.7
-patch_size = 0.25
+patch_size = 0.4
 [[object]]
 name = "Walls"
 mesh = "room_walls.obj"
 role = "receiver"
 reflectance = 0.5
-patch_size = 0.25
+patch_size = 0.4
 [[object]]
 name = "Desk"
 mesh = "desk.obj"
 role = "receiver"
 reflectance = 0.3
-patch_size = 0.1
+patch_size = 0.25
 [[grid]]
 name = "Workplane"
 points = "workplane.csv"

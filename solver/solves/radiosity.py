@@ -434,7 +434,8 @@ def _scene_steps(scene, settings, workers, runner):
             e_dir[b[i]:b[i + 1]] += irr
             meth.add((m, res))
             for key, v in dd.items():
-                d_dec[key] = d_dec.get(key, 0) + v if isinstance(v, int) and not isinstance(v, bool) else v
+                counted = key.endswith("_receivers") and isinstance(v, int)  # counts over blocks
+                d_dec[key] = d_dec.get(key, 0) + v if counted else v
             done += len(irr)
             yield "direct", done, total_direct
         dec["emitters"][o.name] = {
