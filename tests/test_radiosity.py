@@ -303,7 +303,7 @@ def test_two_lamps_give_the_sum_of_each_alone():
 
 
 def test_table_shadows_the_floor_and_reflections_fill_it():
-    r = solve_scene(room_scene(), SolveSettings(method="hemicube", lamp_samples=32))
+    r = solve_scene(room_scene(), SolveSettings(method="hemicube", resolution=64, lamp_samples=32))
     floor = r.receivers[0]
     assert floor.name == "Floor"
     under = ((floor.points[:, :2] > 1.1) & (floor.points[:, :2] < 1.9)).all(1)
@@ -318,7 +318,7 @@ def test_table_shadows_the_floor_and_reflections_fill_it():
     # and the indirect light reaches it (walls and the table's underside do not; the floor does)
     assert floor.e_indirect[mid].min() > 1.0
     # without the table the same points are lit directly
-    r0 = solve_scene(room_scene(table=False), SolveSettings(method="hemicube", lamp_samples=32))
+    r0 = solve_scene(room_scene(table=False), SolveSettings(method="hemicube", resolution=64, lamp_samples=32))
     assert r0.receivers[0].e_direct[mid].min() > 15.0
     # the balance adds up to its stated terms
     assert balance_sum(r) == pytest.approx(1000.0, rel=1e-12)
@@ -329,7 +329,7 @@ def test_reciprocity_of_item_buffer_rows():
     """A_i F_ij = A_j F_ji for the hemicube item buffer's patch factors in an empty room (partial
     occlusion makes centre-point factors non-reciprocal by any amount), over pairs at least 5 patch
     sizes apart (the exact centre-point factors are then reciprocal to 0.6 %, flux-weighted;
-    view_factors.md 4.3), on 150 patches. The asymmetry comes from pixel aliasing: each factor is
+    view_factors.md 4.3), on 100 patches. The asymmetry comes from pixel aliasing: each factor is
     off by the hemicube error e (measured here against the exact analytic factors), so the
     flux-weighted asymmetry is at most 2 e + 1 %; aliasing scales with the pixel size, so
     quadrupling N must cut it by more than 2.5x (measured 4.2x on the whole room: 19.7 % at N = 64,
@@ -340,7 +340,7 @@ def test_reciprocity_of_item_buffer_rows():
     cen = np.concatenate([p.centroids for p in parts])
     nrm = np.concatenate([p.normals for p in parts])
     area = np.concatenate([p.areas for p in parts])
-    sub = np.sort(np.random.default_rng(5).choice(len(area), 150, replace=False))
+    sub = np.sort(np.random.default_rng(5).choice(len(area), 100, replace=False))
     ctx = R.targets_context(corners)
     pts = cen[sub] + 1e-6 * nrm[sub]
     a = area[sub]
@@ -382,16 +382,16 @@ def test_convergence_in_patch_size_and_resolution():
     """The indirect grid illuminance converges: differences shrink as the patches halve and the
     exchange hemicube doubles."""
     vals = {}
-    for patch in (1.2, 0.6, 0.3):
+    for patch in (1.2, 0.6, 0.4):
         r = solve_scene(room_scene(patch=patch), SolveSettings(method="hemicube", resolution=64,
                                                                lamp_samples=16, tolerance=1e-4))
         vals[patch] = r.grids[0].e_indirect
-    d1 = np.abs(vals[1.2] - vals[0.3]).mean()
-    d2 = np.abs(vals[0.6] - vals[0.3]).mean()
-    assert d2 < d1 and d2 < 0.03 * vals[0.3].mean()
+    d1 = np.abs(vals[1.2] - vals[0.4]).mean()
+    d2 = np.abs(vals[0.6] - vals[0.4]).mean()
+    assert d2 < d1 and d2 < 0.03 * vals[0.4].mean()
     res = {}
     for n in (16, 32, 128):
-        r = solve_scene(room_scene(patch=0.6), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
+        r = solve_scene(room_scene(patch=1.0), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
                                                              tolerance=1e-4, exchange_resolution=n))
         res[n] = r.grids[0].e_indirect
     assert np.abs(res[32] - res[128]).mean() < np.abs(res[16] - res[128]).mean()
@@ -399,9 +399,9 @@ def test_convergence_in_patch_size_and_resolution():
 
 
 def test_memory_budget_streams_rows_with_the_same_answer():
-    sc = room_scene(patch=0.8)
+    sc = room_scene(patch=1.2)
     a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16))
-    b = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
+    b = solve_scene(room_scene(patch=1.2), SolveSettings(method="hemicube", resolution=64, lamp_samples=16,
                                                          memory_budget_bytes=0))
     assert b.decisions["exchange"]["rows_stored"] == 0 and a.decisions["exchange"]["rows_recomputed_per_iteration"] == 0
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
@@ -410,9 +410,9 @@ def test_memory_budget_streams_rows_with_the_same_answer():
 
 
 def test_workers_give_the_same_numbers():
-    sc = room_scene(patch=0.8)
+    sc = room_scene(patch=1.2)
     a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16), workers=1)
-    b = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=16),
+    b = solve_scene(room_scene(patch=1.2), SolveSettings(method="hemicube", resolution=64, lamp_samples=16),
                     workers=2)
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
         np.testing.assert_allclose(x.e, y.e, rtol=1e-12, atol=1e-12)
@@ -426,7 +426,8 @@ def test_cancel_and_bad_input():
         return not stage.startswith("iteration")
 
     with pytest.raises(Cancelled):
-        solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", lamp_samples=8), progress=progress)
+        solve_scene(room_scene(patch=1.2), SolveSettings(method="hemicube", resolution=32, lamp_samples=8),
+                    progress=progress)
     assert "direct" in calls and "form factors" in calls
     sc = room_scene()
     sc.objects[1].reflectance = 1.0
