@@ -63,6 +63,7 @@ def run(patch_room, patch_desk, exchange, method="auto", resolution=0, tolerance
         doc = json.loads((out / "summary.json").read_text())
         grid = np.loadtxt(out / "Workplane.csv", delimiter=",", skiprows=1)
     return dict(e=grid[:, 6], e_ind=grid[:, 8], wall=wall, patches=doc["patches"], doc=doc,
+                shooting=doc["decisions"].get("exchange", {}).get("shooting_patches", 0),
                 peak_mb=max(peak, before) / 1024.0, load=load)
 
 
@@ -105,7 +106,7 @@ def accuracy(a):
 
 
 def scaling(a):
-    print("\n| target patches | room patch m | patches | wall s | peak MB | load | growth per doubling |")
+    print("\n| target patches | room patch m | patches (shooting) | wall s | peak MB | load | growth per doubling |")
     print("|---|---|---|---|---|---|---|")
     prev = None
     for n in [int(x) for x in a.sizes.split(",")]:
@@ -115,9 +116,10 @@ def scaling(a):
         r = run(round(h, 4), max(0.05, round(h, 4)), 64, "auto", 0, 1e-3, a.workers)
         g = ""
         if prev is not None:
-            g = f"{(r['wall'] / prev['wall']) ** (1 / np.log2(r['patches'] / prev['patches'])):.2f}x time, " \
-                f"{(r['peak_mb'] / prev['peak_mb']) ** (1 / np.log2(r['patches'] / prev['patches'])):.2f}x memory"
-        print(f"| {n} | {h:.3f} | {r['patches']} | {r['wall']:.1f} | {r['peak_mb']:.0f} | {r['load']:.1f} | {g} |",
+            k = 1 / np.log2(r['shooting'] / prev['shooting'])
+            g = f"{(r['wall'] / prev['wall']) ** k:.2f}x time, {(r['peak_mb'] / prev['peak_mb']) ** k:.2f}x memory"
+        print(f"| {n} | {h:.3f} | {r['patches']} ({r['shooting']}) | {r['wall']:.1f} | {r['peak_mb']:.0f} | "
+              f"{r['load']:.1f} | {g} |",
               flush=True)
         prev = r
 
