@@ -263,8 +263,8 @@ def mc_reference(scene, paths, seed=3):
 
 
 def test_every_rho_zero_gives_the_direct_numbers_exactly():
-    sc = room_scene(rho=(0, 0, 0), table_rho=0.0)
-    r = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=32))
+    sc = room_scene(rho=(0, 0, 0), table_rho=0.0, patch=0.8)
+    r = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=32))
     assert "skipped" in r.decisions["indirect"] and r.iterations == 0
     lamp = sc.objects[0]
     occ = [o.mesh for o in sc.objects if o.name in r.decisions["emitters"]["Lamp0"]["occluders"]]
@@ -272,22 +272,23 @@ def test_every_rho_zero_gives_the_direct_numbers_exactly():
     d = r.decisions["offset_m"]
     for rec in r.receivers + r.grids:
         ref = compute_irradiance(lamp.mesh, rec.points + d * rec.normals, rec.normals, flux_lm=1000.0,
-                                 occluders=occ, method="hemicube")
+                                 occluders=occ, method="hemicube", resolution=64)
         np.testing.assert_array_equal(rec.e_direct, ref.irradiance)
         np.testing.assert_array_equal(rec.e, ref.irradiance)
         assert not rec.e_indirect.any()
     # indirect = false ignores the reflectances: the same numbers
-    r2 = solve_scene(room_scene(), SolveSettings(method="hemicube", lamp_samples=32, indirect=False))
+    r2 = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=32,
+                                                          indirect=False))
     for a, b in zip(r.receivers + r.grids, r2.receivers + r2.grids):
         np.testing.assert_array_equal(a.e, b.e)
 
 
 def test_two_lamps_give_the_sum_of_each_alone():
     st = SolveSettings(method="hemicube", resolution=64, lamp_samples=16)
-    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8), st)
+    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=1.0), st)
     singles = []
     for k in (0, 1):
-        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8)
+        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=1.0)
         other = sc.objects[1 - k]
         other.role, other.flux_lm = "occluder", None  # the other lamp still blocks and absorbs
         singles.append(solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16)))
@@ -405,7 +406,8 @@ def test_memory_budget_streams_rows_with_the_same_answer():
                                                          memory_budget_bytes=0))
     assert b.decisions["exchange"]["rows_stored"] == 0 and a.decisions["exchange"]["rows_recomputed_per_iteration"] == 0
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
-        np.testing.assert_allclose(x.e, y.e, rtol=1e-8)  # the same rows summed in another order
+        # the same rows, but stored (float32) or recomputed (float64) in the final gather
+        np.testing.assert_allclose(x.e, y.e, rtol=1e-6)
     assert a.iterations == b.iterations
 
 
