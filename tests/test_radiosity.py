@@ -437,3 +437,24 @@ def test_cancel_and_bad_input():
         solve_scene(sc)
     with pytest.raises(SolverError, match="tolerance"):
         solve_scene(room_scene(), SolveSettings(tolerance=0))
+
+
+def test_light_on_a_back_side_is_absorbed_there():
+    """A one-sided shade (front facing the floor) under a downward panel: the lamp's light strikes
+    its back side, which neither reflects nor reports it but absorbs it; the balance must still
+    close (to the centroid error) and the shade must not reflect that light."""
+    v = np.array([[0.5, 0.5, 2.2], [1.5, 0.5, 2.2], [1.5, 1.5, 2.2], [0.5, 1.5, 2.2]])
+    lamp = Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), None, "Lamp")
+    s = np.array([[0.0, 0.0, 1.8], [2.0, 0.0, 1.8], [2.0, 2.0, 1.8], [0.0, 2.0, 1.8]])
+    shade = Mesh(s, np.array([[0, 2, 1], [0, 3, 2]]), None, "Shade")  # normal -z: back faces the lamp
+    f = np.array([[-3.0, -3, 0], [5, -3, 0], [5, 5, 0], [-3, 5, 0]])
+    floor = Mesh(f, np.array([[0, 1, 2], [0, 2, 3]]), None, "Floor")
+    sc = Scene([SceneObject("Lamp", lamp, "emitter", flux_w=100.0),
+                SceneObject("Shade", shade, "occluder", reflectance=0.5, patch_size_m=0.5),
+                SceneObject("Floor", floor, "receiver", patch_size_m=1.0)])
+    r = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=0))
+    # the 2 x 2 m shade 0.4 m below a 1 x 1 m panel catches most of its light, on its back
+    assert r.absorbed_flux["Shade"] > 50.0
+    assert r.decisions["balance"]["reflected_first_bounce"] == pytest.approx(0.0, abs=1e-9)
+    assert abs(r.balance_error) < 0.01 * 100.0
+    assert balance_sum(r) == pytest.approx(100.0, rel=1e-12)
