@@ -67,6 +67,8 @@ ESCAPE_DEFAULTS = {"method": "hemicube", "resolution": None, "max_samples": 1000
 IRRADIANCE_DEFAULTS = {"method": "auto", "resolution": None}
 PHOTOMETRY_DEFAULTS = {"c_step_deg": 5.0, "gamma_step_deg": 2.5, "resolution": None, "symmetry": "auto"}
 RETRIES = 2  # Dask reruns a variant whose task raised unexpectedly (a dead worker's task is rerun anyway)
+CONNECT_TIMEOUT_S = 15.0  # to reach a scheduler given by --scheduler
+WORKERS_TIMEOUT_S = 60.0  # for its first worker to join
 PLOT_INTERVAL_S = 10.0  # sweep.png is redrawn at most this often while the sweep runs
 DISTRIBUTED_MISSING = 'the sweep needs dask.distributed: pip install "dask[distributed]"'
 
@@ -83,7 +85,8 @@ class Variant:
 class Sweep:
     path: Path
     variants: list
-    param_names: list
+    param_names: list  # results.csv's parameter columns: fixed, then varied
+    varied: list  # the parameters that differ between variants
     measure: dict  # normalised settings (what the hash covers, without the receivers' arrays)
     points: np.ndarray | None = None
     normals: np.ndarray | None = None
@@ -327,7 +330,8 @@ def load_sweep(path) -> Sweep:
     ids = [v.id for v in variants]
     if len(set(ids)) != len(ids):
         raise _err(path, "two variants are the same (same parameters)")
-    return Sweep(path, variants, names, settings, points, normals, unit)
+    varied = [k for k in names if len({repr(v.params.get(k)) for v in variants}) > 1]
+    return Sweep(path, variants, names, varied, settings, points, normals, unit)
 
 
 def variant_id(lamp: dict, measure: dict) -> str:
@@ -628,33 +632,51 @@ def import_distributed():
 
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int, info):
-    """A distributed.Client: on a new LocalCluster of `workers` processes (1 thread each, loopback
-    only, no dashboard), or connected to the running scheduler at `scheduler`."""
+    """A distributed.Client: on a new LocalCluster of `workers` processes (1 thread each, every
+    port on 127.0.0.1, the dashboard's on a free one), or connected to the running scheduler at `scheduler`."""
     distributed = import_distributed()
     import logging
     if scheduler is None:
         info(f"starting a local Dask cluster of {workers} worker process(es)")
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", dashboard_address=None,
+                                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                            silence_logs=logging.ERROR)
+        if importlib.util.find_spec("bokeh") is not None:  # the dashboard needs it
+            info(f"Dask dashboard: {cluster.dashboard_link}")
         try:
             with distributed.Client(cluster) as client:
+                client.register_plugin(_ignore_ctrl_c(distributed))
                 yield client
         finally:
             cluster.close()
         return
     try:
-        client = distributed.Client(scheduler, timeout=15)
+        client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except Exception as exc:  # OSError (unreachable), TimeoutError, ValueError (bad address), ...
         raise SolverError(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
                           f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
     with client:
         try:
-            client.wait_for_workers(1, timeout=60)
+            client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
         except TimeoutError:
-            raise SolverError(f"--scheduler {scheduler}: no worker joined within 60 s") from None
+            raise SolverError(f"--scheduler {scheduler}: no worker joined within "
+                              f"{WORKERS_TIMEOUT_S:.0f} s") from None
         check_workers(client, scheduler)
         yield client
+
+
+def _ignore_ctrl_c(distributed):
+    """A worker plugin for the local cluster's workers: a terminal's Ctrl-C reaches the whole
+    process group; this process handles it (closing the cluster), the workers need not print
+    tracebacks. Registered plugins also run on workers the nanny restarts."""
+    class IgnoreCtrlC(distributed.WorkerPlugin):
+        name = "hemilux-ignore-ctrl-c"
+
+        def setup(self, worker):
+            import signal
+            with contextlib.suppress(ValueError):  # not the worker process's main thread
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return IgnoreCtrlC()
 
 
 def check_workers(client, scheduler: str) -> None:
@@ -691,33 +713,30 @@ class SweepReport:
 def run_sweep(sweep: Sweep, out: Path, *, scheduler=None, workers=1, info=print, warn=print,
               progress=None) -> SweepReport:
     """Compute the variants of `sweep` not finished in `out` on Dask; writes the variant folders,
-    results.csv and sweep.png as results arrive. progress(done, total) after each variant."""
+    results.csv and sweep.png as results arrive. progress(done, total) after each variant. Nothing
+    is written before the cluster is ready (a scheduler that cannot be used leaves no file)."""
     distributed = import_distributed()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    clean_temporaries(out)
-    docs, todo = {}, []
-    for v in sweep.variants:
-        doc = load_finished(out, v)
-        if doc is None:
-            todo.append(v)
-        else:
-            docs[v.id] = doc
+    docs = {v.id: doc for v in sweep.variants if (doc := load_finished(out, v)) is not None}
+    todo = [v for v in sweep.variants if v.id not in docs]
     skipped = len(docs)
     info(f"sweep {sweep.path.name}: {len(sweep.variants)} variants, {skipped} already finished in "
          f"{out}, {len(todo)} to compute")
     state = {"plot_at": -1e9, "plot": None}
-    refresh(out, sweep, docs, state, warn, force=True)
     failed = 0
-    if todo:
-        with dask_client(scheduler, workers, info) as client:
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(dask_client(scheduler, workers, info)) if todo else None
+        out.mkdir(parents=True, exist_ok=True)
+        clean_temporaries(out)
+        refresh(out, sweep, docs, state, warn, force=True)
+        if client is not None:
             futures = {client.submit(run_variant, _task(sweep, v), key=f"hemilux-variant-{v.id}",
                                      retries=RETRIES, pure=False): v for v in todo}
             for done, fut in enumerate(distributed.as_completed(futures), 1):
                 v = futures[fut]
                 try:
                     result = fut.result()
-                except Exception as exc:  # KilledWorker (died too often), a bug, ...
+                except Exception as exc:  # KilledWorker (its worker died too often), a bug, ...
                     result = failed_result(_task(sweep, v), f"{type(exc).__name__}: {exc}")
                 write_variant(out, result)
                 docs[v.id] = result["summary"]

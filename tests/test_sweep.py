@@ -440,3 +440,20 @@ def test_photometry_columns(tmp_path):
     assert float(row["max_intensity_cd"]) == ph.max_intensity_cd
     assert float(row["beam_angle_deg"]) == ph.beam_angle_deg
     assert float(row["efficiency"]) == ph.efficiency and float(row["flux_out_lm"]) == ph.flux_out
+
+
+def test_defaults_are_the_commands_defaults(tmp_path):
+    """escape = true and receivers alone compute what `escape` and `irradiance` compute without
+    options (the same method, resolution, samples), so the sweep and the commands agree."""
+    from solver.cli import build_parser
+    from solver.sweep import load_sweep
+    path = write_sweep(tmp_path, '[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\n'
+                                 'escape = true\nreceivers = "pts.csv"\n')
+    measure = load_sweep(path).measure
+    esc = build_parser().parse_args(["escape", "--emitter", "x.obj"])
+    irr = build_parser().parse_args(["irradiance", "--emitter", "x.obj", "--flux-lm", "900",
+                                     "--receivers", "r.csv", "--out", "o.csv"])
+    assert measure["escape"] == {"method": esc.method, "resolution": esc.resolution,
+                                 "max_samples": esc.max_samples, "patch_size_m": esc.patch_size}
+    assert measure["irradiance"] == {"method": irr.method, "resolution": irr.resolution}
+    assert measure["flux"] == 900.0 and measure["flux_unit"] == "lm"

@@ -56,11 +56,15 @@ def run(args, console: Console) -> int:
         report = engine.run_sweep(sweep, out, scheduler=args.scheduler,
                                   workers=args.workers or os.cpu_count() or 1,
                                   info=console.info, warn=console.warn, progress=progress)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        from . import Terminated  # the package's SIGTERM exception (cli/__init__.py)
+        if not isinstance(exc, (KeyboardInterrupt, Terminated)):
+            raise
         progress.finish()
-        print(f"error: interrupted; the finished variants are kept in {out} (rerun the same command "
+        what = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
+        print(f"error: {what}; the finished variants are kept in {out} (rerun the same command "
               f"to continue)", file=sys.stderr)
-        return 130
+        return 130 if isinstance(exc, KeyboardInterrupt) else 143
     finally:
         progress.finish()
     print(f"{report.total} variants: {report.skipped} already finished, {report.computed} computed, "
@@ -85,5 +89,5 @@ def _print_front(sweep, report, engine) -> None:
     for i in front:
         label, u0, eff = data[i]
         params = ", ".join(f"{k} {x}" for k, x in by_label[label].params.items()
-                           if k in sweep.param_names)
+                           if k in sweep.varied)
         print(f"  {label}  efficiency {eff:.4f}  U0 {u0:.3f}  ({params})")
