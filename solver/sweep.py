@@ -48,7 +48,7 @@ import socket
 import tempfile
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -58,7 +58,7 @@ from .errors import SolverError
 from .formats.meshio import MESH_SUFFIXES, UNITS, atomic_write, read_mesh_report, read_points_csv, \
     result_csv_text, write_obj
 from .mesh import orientation
-from .solves.direct import METHODS, compute_irradiance
+from .solves.direct import METHODS, RESOLUTION_RANGE, compute_irradiance
 from .solves.escape import ESCAPE_METHODS, compute_escape
 
 SWEEP_FORMAT = 1  # part of every variant's hash: bump when a variant's results change meaning
@@ -66,6 +66,7 @@ GENERATORS = ("spiral_cfl", "stick_3u")  # lamps.py functions a sweep may call
 ESCAPE_DEFAULTS = {"method": "hemicube", "resolution": None, "max_samples": 1000, "patch_size_m": None}
 IRRADIANCE_DEFAULTS = {"method": "auto", "resolution": None}
 PHOTOMETRY_DEFAULTS = {"c_step_deg": 5.0, "gamma_step_deg": 2.5, "resolution": None, "symmetry": "auto"}
+SYMMETRIES = ("auto", "none", "quadrant", "bilateral", "rotational")
 RETRIES = 2  # Dask reruns a variant whose task raised unexpectedly (a dead worker's task is rerun anyway)
 CONNECT_TIMEOUT_S = 15.0  # to reach a scheduler given by --scheduler
 WORKERS_TIMEOUT_S = 60.0  # for its first worker to join
@@ -91,7 +92,6 @@ class Sweep:
     points: np.ndarray | None = None
     normals: np.ndarray | None = None
     unit: str = "m"
-    notes: list = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -108,9 +108,7 @@ def _check_keys(path, where: str, table: dict, allowed) -> None:
         raise _err(path, f"{where}: unknown key {extra[0]!r}; allowed: {', '.join(allowed)}")
 
 
-def _number(path, where: str, value, *, positive=False, integer=False, allow_none=False):
-    if value is None and allow_none:
-        return None
+def _number(path, where: str, value, *, positive=False, integer=False):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _err(path, f"{where}: expected a number, got {value!r}")
     if integer:
@@ -220,43 +218,63 @@ def _choice(path, options):
     return check
 
 
+def _checks(path):
+    """The option checkers of the [measure] tables."""
+    def num(**kw):
+        return lambda where, v: _number(path, where, v, **kw)
+
+    def resolution(where, v):
+        v = _number(path, where, v, integer=True)
+        if not RESOLUTION_RANGE[0] <= v <= RESOLUTION_RANGE[1]:
+            raise _err(path, f"{where}: {v} is outside the supported range "
+                             f"{RESOLUTION_RANGE[0]}..{RESOLUTION_RANGE[1]}")
+        return v
+
+    def samples(where, v):
+        v = _number(path, where, v, integer=True)
+        if v < 0:
+            raise _err(path, f"{where}: must be >= 0 (0: every patch), got {v}")
+        return v
+    return {"escape": {"method": _choice(path, ESCAPE_METHODS), "resolution": resolution,
+                       "max_samples": samples, "patch_size_m": num(positive=True)},
+            "irradiance": {"method": _choice(path, METHODS), "resolution": resolution},
+            "photometry": {"c_step_deg": num(positive=True), "gamma_step_deg": num(positive=True),
+                           "resolution": resolution, "symmetry": _choice(path, SYMMETRIES)}}
+
+
+def _receivers(path, measure: dict, unit: str, checks: dict):
+    """(receivers settings, irradiance options, points, normals), or four None without receivers."""
+    irr = measure.get("irradiance", True)
+    if "receivers" not in measure:
+        if "irradiance" in measure:
+            raise _err(path, "[measure] irradiance: needs receivers = \"POINTS.csv\"")
+        return None, None, None, None
+    rec = measure["receivers"]
+    if not isinstance(rec, str) or Path(rec).suffix.lower() != ".csv":
+        raise _err(path, f"[measure] receivers: expected a points .csv file name, got {rec!r}")
+    if not isinstance(irr, dict) and irr is not True:
+        raise _err(path, "[measure] irradiance: expected a table of options (method, resolution)")
+    points, normals = read_points_csv(path.parent / rec, unit)
+    digest = hashlib.sha256(np.ascontiguousarray(np.column_stack([points, normals])).tobytes())
+    settings = {"file": rec, "count": int(len(points)), "sha256": digest.hexdigest()}
+    return settings, _options(path, "irradiance", irr, IRRADIANCE_DEFAULTS, checks), points, normals
+
+
 def _measure(path, measure: dict, unit: str) -> tuple[dict, np.ndarray | None, np.ndarray | None]:
     allowed = ("flux_lm", "flux_w", "escape", "receivers", "irradiance", "photometry", "tolerance")
     _check_keys(path, "[measure]", measure, allowed)
-    num = lambda **kw: (lambda where, v: _number(path, where, v, **kw))  # noqa: E731
+    checks = _checks(path)
     if ("flux_lm" in measure) == ("flux_w" in measure):
         raise _err(path, "[measure]: give the lamp's flux as flux_lm or flux_w (one of them)")
     flux_key = "flux_lm" if "flux_lm" in measure else "flux_w"
     out = {"flux_unit": "lm" if flux_key == "flux_lm" else "W",
            "flux": float(_number(path, f"[measure] {flux_key}", measure[flux_key], positive=True))}
-    out["escape"] = _options(path, "escape", measure.get("escape", False), ESCAPE_DEFAULTS, {
-        "method": _choice(path, ESCAPE_METHODS),
-        "resolution": num(integer=True, positive=True),
-        "max_samples": num(integer=True), "patch_size_m": num(positive=True)})
-    if out["escape"] and out["escape"]["max_samples"] < 0:
-        raise _err(path, "[measure] escape.max_samples: must be >= 0 (0: every patch)")
-    points = normals = None
-    out["receivers"] = None
-    if "receivers" in measure:
-        rec = measure["receivers"]
-        if not isinstance(rec, str) or Path(rec).suffix.lower() != ".csv":
-            raise _err(path, f"[measure] receivers: expected a points .csv file name, got {rec!r}")
-        points, normals = read_points_csv(path.parent / rec, unit)
-        digest = hashlib.sha256(np.ascontiguousarray(np.column_stack([points, normals])).tobytes())
-        out["receivers"] = {"file": rec, "count": int(len(points)), "sha256": digest.hexdigest()}
-    irr = measure.get("irradiance", True)
-    if irr is False or not isinstance(irr, (dict, bool)):
-        raise _err(path, "[measure] irradiance: expected a table of options (method, resolution)")
-    out["irradiance"] = None
-    if out["receivers"]:
-        out["irradiance"] = _options(path, "irradiance", irr, IRRADIANCE_DEFAULTS, {
-            "method": _choice(path, METHODS), "resolution": num(integer=True, positive=True)})
-    elif "irradiance" in measure:
-        raise _err(path, "[measure] irradiance: needs receivers = \"POINTS.csv\"")
+    out["escape"] = _options(path, "escape", measure.get("escape", False), ESCAPE_DEFAULTS,
+                             checks["escape"])
+    out["receivers"], out["irradiance"], points, normals = _receivers(path, measure, unit,
+                                                                      checks["irradiance"])
     out["photometry"] = _options(path, "photometry", measure.get("photometry", False),
-                                 PHOTOMETRY_DEFAULTS, {
-        "c_step_deg": num(positive=True), "gamma_step_deg": num(positive=True),
-        "resolution": num(integer=True, positive=True), "symmetry": lambda where, v: str(v)})
+                                 PHOTOMETRY_DEFAULTS, checks["photometry"])
     if out["photometry"] and not photometry_available():
         raise _err(path, "[measure] photometry: photometry is not available in this build")
     out["tolerance"] = None

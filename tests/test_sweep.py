@@ -216,8 +216,8 @@ def dask_cluster(tmp_path: Path, n_workers=2):
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         for i in range(n_workers):
-            start(["worker", "--scheduler-file", str(sched_file), "--nworkers", "1", "--nthreads", "1",
-                   "--death-timeout", "60", *loop], f"worker{i}")
+            start(["worker", address, "--nworkers", "1", "--nthreads", "1", "--death-timeout", "60",
+                   *loop], f"worker{i}")
         client = distributed.Client(address, timeout=30)
         try:
             client.wait_for_workers(n_workers, timeout=60)
@@ -338,6 +338,12 @@ BAD_FILES = [
     ('[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\nreceivers = "nope.csv"\n', "file not found"),
     ('[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\nescape = {samples = 10}\n',
      "unknown key 'samples'"),
+    ('[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\nescape = {resolution = 4}\n',
+     "outside the supported range"),
+    ('[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\nescape = {method = "ray"}\n',
+     "'ray' is not one of hemicube"),
+    ('[lamp]\ngenerator = "spiral_cfl"\n[measure]\nflux_lm = 900\nescape = true\nirradiance = {}\n',
+     "needs receivers"),
     ('[lamp]\nmeshes = ["missing.obj"]\n[measure]\nflux_lm = 900\nescape = true\n', "cannot read"),
     ('[lamp]\ngenerator = "spiral_cfl"\n[lamp.vary]\nturns_per_strand = [2.0]\n[[variant]]\n'
      'turns_per_strand = 3.0\n[measure]\nflux_lm = 900\nescape = true\n', "not both"),
