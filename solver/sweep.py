@@ -697,15 +697,16 @@ def _ignore_ctrl_c(distributed):
     return IgnoreCtrlC()
 
 
-def check_workers(client, scheduler: str) -> None:
-    """Every worker must import this hemilux (the same solver sources)."""
+def check_workers(client, scheduler: str, expected: str | None = None) -> None:
+    """Every worker must import this hemilux: the same solver sources (expected: their fingerprint,
+    default this process's)."""
     try:
         prints = client.run(code_fingerprint)
     except Exception as exc:
         raise SolverError(f"--scheduler {scheduler}: the workers cannot import hemilux's solver "
                           f"({type(exc).__name__}: {' '.join(str(exc).split())}); start them with "
                           f"PYTHONPATH=<the hemilux folder> (see README, Design sweeps)") from None
-    mine = code_fingerprint()
+    mine = code_fingerprint() if expected is None else expected
     other = {w: fp for w, fp in prints.items() if fp != mine}
     if other:
         w, fp = next(iter(other.items()))

@@ -260,6 +260,11 @@ def test_scheduler_cluster_survives_a_killed_worker(tmp_path):
     sweep = write_sweep(tmp_path, sweep_text(escape=SLOW_ESCAPE))
     out = tmp_path / "out"
     with dask_cluster(tmp_path) as (address, client):
+        from solver import SolverError
+        from solver import sweep as engine
+        engine.check_workers(client, address)  # they import this hemilux (through PYTHONPATH)
+        with pytest.raises(SolverError, match="runs different solver code"):
+            engine.check_workers(client, address, expected="0" * 16)
         proc = subprocess.Popen([PY, "-m", "solver", "sweep", str(sweep), "--out", str(out),
                                  "--scheduler", address], cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
