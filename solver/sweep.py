@@ -654,11 +654,17 @@ def dask_client(scheduler: str | None, workers: int, info):
     port on 127.0.0.1, the dashboard's on a free one), or connected to the running scheduler at `scheduler`."""
     distributed = import_distributed()
     import logging
+
+    import dask
     if scheduler is None:
         info(f"starting a local Dask cluster of {workers} worker process(es)")
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                           silence_logs=logging.ERROR)
+        # Dask sets MALLOC_TRIM_THRESHOLD_=65536 in its workers' environment; that turns off glibc's
+        # dynamic mmap threshold, so every large numpy temporary is mmapped and unmapped anew: a
+        # variant took twice the time, in system calls (measured, docs/sweep.md). None unsets it.
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                               silence_logs=logging.ERROR)
         if importlib.util.find_spec("bokeh") is not None:  # the dashboard needs it
             info(f"Dask dashboard: {cluster.dashboard_link}")
         try:
