@@ -162,6 +162,20 @@ def test_local_sweep_equals_single_runs_and_rerun_skips(tmp_path):
 
 
 @needs_dask
+def test_local_cluster_workers(tmp_path, monkeypatch):
+    """Every port on 127.0.0.1, one thread per worker, and without Dask's MALLOC_TRIM_THRESHOLD_
+    (which doubles a variant's time, docs/sweep.md)."""
+    from solver import sweep as engine
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with engine.dask_client(None, 2, lambda msg: None) as client:
+        info = client.scheduler_info()
+        assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+        assert all(w.startswith("tcp://127.0.0.1:") and d["nthreads"] == 1 for w, d in info["workers"].items())
+        assert len(info["workers"]) == 2
+        assert set(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == {None}
+
+
+@needs_dask
 def test_failing_variant_is_recorded_and_the_others_finish(tmp_path, capsys):
     from solver.cli import main
     bad = {"turns_per_strand": 2.0, "tube_diameter_m": 0.012}  # wider than the 11 mm spacing
@@ -192,6 +206,14 @@ def _dask_cli() -> list[str]:
     return [str(exe)] if exe.exists() else [PY, "-m", "dask"]
 
 
+DASK_YAML = """\
+distributed:
+  nanny:
+    pre-spawn-environ:
+      MALLOC_TRIM_THRESHOLD_: null
+"""
+
+
 @contextlib.contextmanager
 def dask_cluster(tmp_path: Path, n_workers=2):
     """A scheduler and n_workers `dask worker` processes (nanny, 1 process, 1 thread each), every
@@ -199,7 +221,11 @@ def dask_cluster(tmp_path: Path, n_workers=2):
     README's recipe), the workers run in a folder that is not the repository."""
     sched_file = tmp_path / "scheduler.json"
     procs, logs = [], []
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    config = tmp_path / "dask-config"  # the README's hemilux.yaml for workers
+    config.mkdir()
+    (config / "hemilux.yaml").write_text(DASK_YAML)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "DASK_CONFIG": str(config)}
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
     loop = ["--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0"]
 
     def start(args, name):
@@ -263,6 +289,8 @@ def test_scheduler_cluster_survives_a_killed_worker(tmp_path):
         from solver import SolverError
         from solver import sweep as engine
         engine.check_workers(client, address)  # they import this hemilux (through PYTHONPATH)
+        # the README's hemilux.yaml keeps Dask's MALLOC_TRIM_THRESHOLD_ out of the workers
+        assert set(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == {None}
         with pytest.raises(SolverError, match="runs different solver code"):
             engine.check_workers(client, address, expected="0" * 16)
         proc = subprocess.Popen([PY, "-m", "solver", "sweep", str(sweep), "--out", str(out),
