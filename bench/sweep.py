@@ -9,6 +9,11 @@ efficiency as `escape` computes it, illuminance on the 441 desk points as `irrad
      timed from the command's start to its exit (interpreter and cluster start-up included).
 Checks that both give identical numbers, prints a markdown table, and writes docs/sweep.png (the
 sweep's own plot) and OUT/bench.json (every number, the timings and the load averages).
+
+    .venv/bin/python bench/sweep.py --malloc
+
+times one small variant on a Dask worker with and without Dask's MALLOC_TRIM_THRESHOLD_ and in
+this process (why the local cluster unsets it).
 """
 from __future__ import annotations
 
@@ -67,11 +72,66 @@ def table(sweep, docs) -> str:
     return "\n".join(lines)
 
 
+MALLOC_SWEEP = """\
+[lamp]
+generator = "spiral_cfl"
+[lamp.fixed]
+segments_per_turn = 12
+segments_around = 6
+[measure]
+flux_lm = 900
+escape = {max_samples = 300, resolution = 64}
+receivers = "desk_points.csv"
+"""
+
+
+def _timed_variant(task):
+    t0, c0 = time.perf_counter(), os.times()
+    engine.run_variant(task)
+    c1 = os.times()
+    return time.perf_counter() - t0, c1.user - c0.user, c1.system - c0.system
+
+
+def malloc_check(repeats: int = 3) -> None:
+    """One small variant (a coarse spiral, 300 escape samples, the 441 desk points), run `repeats`
+    times in this process and on a one-worker LocalCluster with and without Dask's default
+    MALLOC_TRIM_THRESHOLD_=65536: wall, user and system seconds."""
+    import logging
+
+    import dask
+    import distributed
+    path = ROOT / "out" / "malloc_check.toml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(MALLOC_SWEEP.replace("desk_points.csv", str(ROOT / "blend_scenes" / "desk_points.csv")))
+    sweep = engine.load_sweep(path)
+    task = engine._task(sweep, sweep.variants[0])
+    os.environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    # unset first: a nanny copies its pre-spawn environment into this process's os.environ, which
+    # the next cluster's workers would inherit
+    for label, value in (("unset", None), ("Dask default (65536)", 65536)):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": value}):
+            with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1",
+                                          dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as c, \
+                    distributed.Client(c) as client:
+                for _ in range(repeats):
+                    w, u, s = client.submit(_timed_variant, task, pure=False).result()
+                    print(f"worker, MALLOC_TRIM_THRESHOLD_ {label}: wall {w:.2f} s, user {u:.2f} s, "
+                          f"system {s:.2f} s, load {load()}", flush=True)
+    for _ in range(repeats):
+        w, u, s = _timed_variant(task)
+        print(f"this process: wall {w:.2f} s, user {u:.2f} s, system {s:.2f} s, load {load()}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=str(ROOT / "out" / "bench_sweep"))
+    ap.add_argument("--malloc", action="store_true",
+                    help="only the MALLOC_TRIM_THRESHOLD_ check (one small variant, 3 x 3 runs)")
     args = ap.parse_args()
+    if args.malloc:
+        malloc_check()
+        return
     sweep = engine.load_sweep(SWEEP)
     out = Path(args.out)
     report = {"sweep": str(SWEEP.relative_to(ROOT)), "variants": len(sweep.variants),
