@@ -602,6 +602,10 @@ def plot_data(sweep: Sweep, docs: dict) -> list[tuple[str, float, float]]:
     return out
 
 
+def _escape_error(doc: dict) -> float:
+    return float(((doc.get("escape") or {}).get("standard_error")) or 0.0)
+
+
 def write_plot(path: Path, sweep: Sweep, docs: dict) -> bool:
     """Efficiency against uniformity U0, each variant labelled, the Pareto front drawn. False when
     there is nothing to plot; raises ImportError when matplotlib is missing."""
@@ -616,6 +620,10 @@ def write_plot(path: Path, sweep: Sweep, docs: dict) -> bool:
     fig, ax = plt.subplots(figsize=(7.0, 5.0), dpi=110)
     try:
         ax.scatter(x, y, s=22, color="tab:blue", zorder=3)
+        se = [_escape_error(docs[v.id]) for v in sweep.variants if v.label in labels]
+        if not sweep.measure["photometry"] and any(se):  # the escape fraction's sampling error
+            ax.errorbar(x, y, yerr=se, fmt="none", ecolor="tab:blue", alpha=0.35, lw=0.8, zorder=2,
+                        label="+- standard error of the escape sampling")
         for lab, xi, yi in data:
             ax.annotate(lab, (xi, yi), xytext=(4, 3), textcoords="offset points", fontsize=8)
         ax.plot([x[i] for i in front], [y[i] for i in front], "-", color="tab:red", lw=1.2,
