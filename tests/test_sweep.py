@@ -496,3 +496,32 @@ def test_defaults_are_the_commands_defaults(tmp_path):
                                  "max_samples": esc.max_samples, "patch_size_m": esc.patch_size}
     assert measure["irradiance"] == {"method": irr.method, "resolution": irr.resolution}
     assert measure["flux"] == 900.0 and measure["flux_unit"] == "lm"
+
+
+def test_results_and_plot_from_what_has_finished(tmp_path, monkeypatch):
+    """results.csv lists every variant (pending until done); sweep.png needs matplotlib, and its
+    absence is a warning, not a failure."""
+    pytest.importorskip("matplotlib", reason="the plot half needs matplotlib")
+    from solver import sweep as engine
+    sweep = engine.load_sweep(write_sweep(tmp_path, sweep_text()))
+    done = {v.id: {"status": "ok", "escape": {"escape_fraction": 0.6 + 0.01 * i, "standard_error": 0.01},
+                   "irradiance": {"min": 1.0, "mean": 2.0, "max": 3.0, "u0": 0.5 - 0.01 * i},
+                   "seconds": 1.0, "error": None}
+            for i, v in enumerate(sweep.variants[:2])}
+    out = tmp_path / "out"
+    out.mkdir()
+    warnings = []
+    state = {"plot_at": -1e9, "plot": None}
+    engine.refresh(out, sweep, done, state, warnings.append, force=True)
+    rows = read_results(out)
+    assert [r["status"] for r in rows] == ["ok", "ok", "pending", "pending"]
+    assert float(rows[1]["flux_out_lm"]) == 900.0 * 0.61 and rows[2]["escape_fraction"] == ""
+    assert state["plot"] == "written" and (out / "sweep.png").exists() and not warnings
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if it were not installed
+    (out / "sweep.png").unlink()
+    state = {"plot_at": -1e9, "plot": None}
+    engine.refresh(out, sweep, done, state, warnings.append, force=True)
+    assert state["plot"].startswith("skipped: matplotlib is not installed")
+    assert len(warnings) == 1 and "results.csv" in warnings[0] and not (out / "sweep.png").exists()
+    engine.refresh(out, sweep, done, state, warnings.append, force=True)
+    assert len(warnings) == 1  # said once
