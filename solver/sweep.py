@@ -60,6 +60,7 @@ from .formats.meshio import MESH_SUFFIXES, UNITS, atomic_write, read_mesh_report
 from .mesh import orientation
 from .solves.direct import METHODS, RESOLUTION_RANGE, compute_irradiance
 from .solves.escape import ESCAPE_METHODS, compute_escape
+from .stats import summary
 
 SWEEP_FORMAT = 1  # part of every variant's hash: bump when a variant's results change meaning
 GENERATORS = ("spiral_cfl", "stick_3u")  # lamps.py functions a sweep may call
@@ -402,10 +403,9 @@ def _irradiance(emitter, points, normals, measure: dict):
     values = np.asarray(r.irradiance, dtype=np.float64)
     if not np.isfinite(values).all():
         raise RuntimeError("the solver returned non-finite irradiance")
-    from .stats import summary
     doc = {"unit": r.unit, **summary(values), "receivers": int(len(values)), "method": r.method,
            "resolution": r.resolution, "decisions": r.decisions, "seconds": float(r.seconds)}
-    return doc, result_csv_text(points, normals, values)
+    return doc, result_csv_text(points, normals, values).encode()
 
 
 def _photometry(emitter, measure: dict):
@@ -438,7 +438,6 @@ def run_variant(task: dict) -> dict:
         if measure["receivers"]:
             doc["irradiance"], files["result.csv"] = _irradiance(emitter, task["points"], task["normals"],
                                                                  measure)
-            files["result.csv"] = files["result.csv"].encode()
         if measure["photometry"]:
             doc["photometry"] = _photometry(emitter, measure)
     except SolverError as exc:
