@@ -408,14 +408,31 @@ def _irradiance(emitter, points, normals, measure: dict):
     return doc, result_csv_text(points, normals, values).encode()
 
 
-def _photometry(emitter, measure: dict):
+def _photometry(emitter, measure: dict, label: str):
+    """(summary, IES file bytes or None) of compute_photometry with the photometry command's
+    defaults; the IES file (LM-63-2019, absolute photometry) when formats/ies.py is there."""
     opts = measure["photometry"]
     flux = {"flux_lm" if measure["flux_unit"] == "lm" else "flux_w": measure["flux"]}
     extra = {} if measure["tolerance"] is None else {"tolerance": measure["tolerance"]}
     r = _photometry_fn()(emitter, c_step_deg=opts["c_step_deg"], gamma_step_deg=opts["gamma_step_deg"],
                          resolution=opts["resolution"], symmetry=opts["symmetry"], **flux, **extra)
-    return {"flux_out": float(r.flux_out), "efficiency": float(r.efficiency),
-            "max_intensity_cd": float(r.max_intensity_cd), "beam_angle_deg": float(r.beam_angle_deg)}
+    beam = getattr(r, "beam_angle_deg", None)
+    doc = {"flux_out": float(r.flux_out), "efficiency": float(r.efficiency),
+           "max_intensity_cd": float(r.max_intensity_cd), "beam_angle_deg": None if beam is None else float(beam),
+           "symmetry": getattr(r, "symmetry", None)}
+    if importlib.util.find_spec(f"{__package__}.formats.ies") is None:
+        return doc, None
+    import datetime
+    from .formats.ies import ies_text
+    unit = "lm" if measure["flux_unit"] == "lm" else "W"
+    keywords = {"TEST": f"hemilux photometry of sweep variant {label}",
+                "TESTLAB": "hemilux computation, no laboratory",
+                "ISSUEDATE": datetime.date.today().isoformat(), "MANUFAC": "hemilux (computed)",
+                "LUMCAT": label, "LAMP": f"computed emitter, {measure['flux']:.6g} {unit} emitted",
+                "OTHER": "Type C in the lamp frame: gamma 0 = -z (nadir), C0 = +x, C90 = +y"}
+    text = ies_text(r.c_angles_deg, r.gamma_angles_deg, r.intensity_cd, r.symmetry, keywords=keywords,
+                    size_m=r.size_m, lumens_per_lamp=-1.0)
+    return doc, text.encode()
 
 
 def run_variant(task: dict) -> dict:
@@ -439,7 +456,9 @@ def run_variant(task: dict) -> dict:
             doc["irradiance"], files["result.csv"] = _irradiance(emitter, task["points"], task["normals"],
                                                                  measure)
         if measure["photometry"]:
-            doc["photometry"] = _photometry(emitter, measure)
+            doc["photometry"], ies = _photometry(emitter, measure, task["label"])
+            if ies is not None:
+                files["photometry.ies"] = ies
     except SolverError as exc:
         doc["status"], doc["error"] = "failed", " ".join(str(exc).split())
         files = {}

@@ -479,6 +479,11 @@ def test_photometry_columns(tmp_path):
     assert float(row["max_intensity_cd"]) == ph.max_intensity_cd
     assert float(row["beam_angle_deg"]) == ph.beam_angle_deg
     assert float(row["efficiency"]) == ph.efficiency and float(row["flux_out_lm"]) == ph.flux_out
+    ies = out / "variants" / row["id"] / "photometry.ies"
+    if ies.exists():  # the IES writer (formats/ies.py) reads back to the same table
+        from solver.formats.ies import expand_ies, read_ies
+        _, _, table = expand_ies(read_ies(ies))
+        assert abs(table.max() - ph.max_intensity_cd) <= 1e-6 * ph.max_intensity_cd  # 7 digits written
 
 
 def test_defaults_are_the_commands_defaults(tmp_path):
