@@ -5,8 +5,8 @@ housing) is at the top and the tubes hang down, as in a pendant. The origin is o
 (x = y = 0) at the mid-height of the tube mesh's bounding box, i.e. at the lamp's luminous centre,
 so a desk "0.5 m below the lamp's centre" lies in the plane z = -0.5.
 
-All lamp meshes are closed (watertight, every edge shared by two triangles with opposite
-directions) and their normals point outward. Tubes are swept circles (regular m-gons) along a
+The lamp meshes are closed (watertight, every edge shared by two triangles with opposite
+directions) unless built with capped=False (open tube ends), and their normals point outward. Tubes are swept circles (regular m-gons) along a
 centreline with rotation-minimising frames, so they do not twist.
 
 Tube geometry defaults are taken from /work/shared/reference/view_factors.md section 5
@@ -231,7 +231,8 @@ def spiral_centreline(*, tube_diameter_m: float = 0.009, helix_radius_m: float =
 def spiral_cfl(*, tube_diameter_m: float = 0.009, helix_radius_m: float = 0.020,
                turns_per_strand: float = 2.5, spacing_m: float = 0.011, lead_m: float = 0.004,
                top_bend_radius_m: float = 0.009, tip_dip_m: float = 0.010, tip_reach: float = 3.4,
-               segments_per_turn: int = 44, segments_around: int = 16, name: str = "spiral_cfl") -> Mesh:
+               segments_per_turn: int = 44, segments_around: int = 16, capped: bool = True,
+               name: str = "spiral_cfl") -> Mesh:
     """A double-helix spiral CFL: one tube folded at the tip into two interleaved helical strands.
 
     helix_radius_m is the centreline radius; spacing_m the axial distance between adjacent turns
@@ -245,10 +246,11 @@ def spiral_cfl(*, tube_diameter_m: float = 0.009, helix_radius_m: float = 0.020,
 
     Defaults (view_factors.md 5.3): 9 mm tube, 20 mm helix radius (49 mm outer diameter), 2.5 turns
     per strand, 11 mm spacing; 16 segments around and 44 per turn give 8,224 triangles.
+    capped=False leaves both tube ends open (as CAD exports into a ballast often are).
     """
     raw = _spiral_raw(tube_diameter_m, helix_radius_m, turns_per_strand, spacing_m, lead_m,
                       top_bend_radius_m, tip_dip_m, tip_reach, segments_per_turn)
-    mesh = tube_mesh(raw, 0.5 * tube_diameter_m, segments_around, name=name)
+    mesh = tube_mesh(raw, 0.5 * tube_diameter_m, segments_around, capped=capped, name=name)
     return mesh.transformed(offset=(0.0, 0.0, -_centre_z(mesh)))
 
 
@@ -256,13 +258,16 @@ def spiral_cfl(*, tube_diameter_m: float = 0.009, helix_radius_m: float = 0.020,
 # 3U stick CFL
 
 
-def stick_3u_centrelines(*, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0145,
-                         leg_length_m: float = 0.070, segments_per_leg: int = 24,
-                         segments_per_bend: int = 12) -> list[np.ndarray]:
-    """The three U-tube centrelines of stick_3u(...), raw (legs from z = 0 down to -leg_length_m)."""
+def stick_centrelines(n_u: int = 3, *, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0145,
+                      leg_length_m: float = 0.070, segments_per_leg: int = 24,
+                      segments_per_bend: int = 12) -> list[np.ndarray]:
+    """The n_u U-tube centrelines of stick_lamp(n_u, ...), raw (legs from z = 0 down to -leg_length_m)."""
     _check_positive(tube_diameter_m=tube_diameter_m, leg_circle_radius_m=leg_circle_radius_m,
                     leg_length_m=leg_length_m)
-    bend_r = leg_circle_radius_m * np.sin(np.pi / 6.0)  # half the distance between adjacent legs
+    if int(n_u) < 1:
+        raise SolverError(f"a stick lamp needs at least one U-tube, got {n_u}")
+    step = np.pi / int(n_u)  # 2 n_u legs at equal steps on the circle
+    bend_r = leg_circle_radius_m * np.sin(0.5 * step)  # half the distance between adjacent legs
     if bend_r <= 0.5 * tube_diameter_m:
         raise SolverError(f"legs on a {leg_circle_radius_m} m circle are too close for a "
                           f"{tube_diameter_m} m tube")
@@ -271,8 +276,8 @@ def stick_3u_centrelines(*, tube_diameter_m: float = 0.012, leg_circle_radius_m:
     z_leg = np.linspace(0.0, -leg_length_m, int(segments_per_leg) + 1)
     psi = np.linspace(0.0, np.pi, int(segments_per_bend) + 1)
     out = []
-    for u in range(3):  # three U-tubes, legs at 60 deg steps, tube u joins legs 2u and 2u + 1
-        a0, a1 = np.pi / 3.0 * (2 * u), np.pi / 3.0 * (2 * u + 1)
+    for u in range(int(n_u)):  # tube u joins legs 2u and 2u + 1
+        a0, a1 = step * (2 * u), step * (2 * u + 1)
         p0 = leg_circle_radius_m * np.array([np.cos(a0), np.sin(a0), 0.0])
         p1 = leg_circle_radius_m * np.array([np.cos(a1), np.sin(a1), 0.0])
         mid, e = 0.5 * (p0 + p1), (p0 - p1) / np.linalg.norm(p0 - p1)
@@ -285,9 +290,34 @@ def stick_3u_centrelines(*, tube_diameter_m: float = 0.012, leg_circle_radius_m:
     return out
 
 
+def stick_lamp(n_u: int = 3, *, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0145,
+               leg_length_m: float = 0.070, segments_per_leg: int = 24, segments_per_bend: int = 12,
+               segments_around: int = 16, capped: bool = True, name: str = "stick") -> Mesh:
+    """An n_u-U stick CFL: n_u U-tubes (2 n_u vertical legs at equal steps on a circle of radius
+    leg_circle_radius_m); each U joins two adjacent legs by a semicircular bend at the lamp's tip
+    (the bottom in this pendant frame). The leg ends at the base (top) are capped flat, or left
+    open with capped=False."""
+    tubes = [tube_mesh(c, 0.5 * tube_diameter_m, segments_around, capped=capped, name=name)
+             for c in stick_centrelines(n_u, tube_diameter_m=tube_diameter_m,
+                                        leg_circle_radius_m=leg_circle_radius_m,
+                                        leg_length_m=leg_length_m, segments_per_leg=segments_per_leg,
+                                        segments_per_bend=segments_per_bend)]
+    mesh = merge_meshes(tubes, name=name)
+    return mesh.transformed(offset=(0.0, 0.0, -_centre_z(mesh)))
+
+
+def stick_3u_centrelines(*, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0145,
+                         leg_length_m: float = 0.070, segments_per_leg: int = 24,
+                         segments_per_bend: int = 12) -> list[np.ndarray]:
+    """The three U-tube centrelines of stick_3u(...), raw (legs from z = 0 down to -leg_length_m)."""
+    return stick_centrelines(3, tube_diameter_m=tube_diameter_m, leg_circle_radius_m=leg_circle_radius_m,
+                             leg_length_m=leg_length_m, segments_per_leg=segments_per_leg,
+                             segments_per_bend=segments_per_bend)
+
+
 def stick_3u(*, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0145,
              leg_length_m: float = 0.070, segments_per_leg: int = 24, segments_per_bend: int = 12,
-             segments_around: int = 16, name: str = "stick_3u") -> Mesh:
+             segments_around: int = 16, capped: bool = True, name: str = "stick_3u") -> Mesh:
     """A 3U stick CFL: three U-tubes (six vertical legs) of T4 tube on a circle.
 
     Legs (straight length leg_length_m) stand at 60 degree steps on a circle of radius
@@ -296,13 +326,72 @@ def stick_3u(*, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0
     at the base (top). Defaults (view_factors.md 5.3): 12 mm tube, 14.5 mm circle (41 mm overall
     diameter, as the OSRAM DULUXSTAR STICK 11 W), 70 mm legs; 5,856 triangles.
     """
-    tubes = [tube_mesh(c, 0.5 * tube_diameter_m, segments_around, name=name)
-             for c in stick_3u_centrelines(tube_diameter_m=tube_diameter_m,
-                                           leg_circle_radius_m=leg_circle_radius_m,
-                                           leg_length_m=leg_length_m, segments_per_leg=segments_per_leg,
-                                           segments_per_bend=segments_per_bend)]
-    mesh = merge_meshes(tubes, name=name)
-    return mesh.transformed(offset=(0.0, 0.0, -_centre_z(mesh)))
+    return stick_lamp(3, tube_diameter_m=tube_diameter_m, leg_circle_radius_m=leg_circle_radius_m,
+                      leg_length_m=leg_length_m, segments_per_leg=segments_per_leg,
+                      segments_per_bend=segments_per_bend, segments_around=segments_around,
+                      capped=capped, name=name)
+
+
+# ---------------------------------------------------------------------------------------------
+# the lamp zoo: the benchmark's and the tests' lamps beyond the bundled spiral
+
+
+def lying(mesh: Mesh) -> Mesh:
+    """The lamp turned onto its side: its axis (z) turned 90 degrees about x to lie along -y,
+    about its centre (the origin of the lamp frame), (x, y, z) -> (x, -z, y)."""
+    v = mesh.vertices
+    return Mesh(np.stack([v[:, 0], -v[:, 2], v[:, 1]], 1), mesh.triangles, None, mesh.name)
+
+
+def cad_export(mesh: Mesh, decimals: int = 3) -> Mesh:
+    """The mesh as a CAD export into an STL-like file would give it back, in metres: vertices
+    written in millimetres rounded to `decimals` places (1 micrometre by default) and not shared
+    between triangles (a triangle soup, each triangle its own three vertices)."""
+    mm = np.round(mesh.corners.reshape(-1, 3) * 1000.0, int(decimals))
+    return Mesh(mm / 1000.0, np.arange(len(mm), dtype=np.int64).reshape(-1, 3), None, mesh.name)
+
+
+_COARSE_STICK = dict(segments_per_leg=8, segments_per_bend=6, segments_around=8)
+_FINE_STICK = dict(segments_per_leg=32, segments_per_bend=16, segments_around=24)
+_COARSE_SPIRAL = dict(segments_per_turn=22, segments_around=8)
+_FINE_SPIRAL = dict(segments_per_turn=60, segments_around=24)
+# 2U: 4 legs on an 11 mm circle (a 15.6 mm leg pitch); 4U: 8 legs on a 19 mm circle (14.5 mm pitch)
+_2U = dict(leg_circle_radius_m=0.011, leg_length_m=0.060)
+_4U = dict(leg_circle_radius_m=0.019, leg_length_m=0.080)
+
+
+def _named(make, name):
+    def build():
+        m = make()
+        return Mesh(m.vertices, m.triangles, None, name)
+    build.__name__ = name
+    return build
+
+
+_ZOO_MAKERS = {
+    "stick_2u": lambda: stick_lamp(2, **_2U),
+    "stick_3u": lambda: stick_lamp(3),
+    "stick_4u": lambda: stick_lamp(4, **_4U),
+    "stick_2u_open_coarse": lambda: stick_lamp(2, capped=False, **_2U, **_COARSE_STICK),
+    "stick_3u_open": lambda: stick_lamp(3, capped=False),
+    "stick_4u_open_fine": lambda: stick_lamp(4, capped=False, **_4U, **_FINE_STICK),
+    "stick_3u_side": lambda: lying(stick_lamp(3)),
+    "stick_3u_open_cad_mm": lambda: cad_export(stick_lamp(3, capped=False)),
+    "spiral_2t_p20": lambda: spiral_cfl(turns_per_strand=2.0, spacing_m=0.010),
+    "spiral_2p5": lambda: spiral_cfl(),
+    "spiral_3t_p26": lambda: spiral_cfl(turns_per_strand=3.0, spacing_m=0.013),
+    "spiral_4t_p20_coarse": lambda: spiral_cfl(turns_per_strand=4.0, spacing_m=0.010, **_COARSE_SPIRAL),
+    "spiral_2p5_open": lambda: spiral_cfl(capped=False),
+    "spiral_3t_p22_open_fine": lambda: spiral_cfl(turns_per_strand=3.0, capped=False, **_FINE_SPIRAL),
+    "spiral_2p5_side": lambda: lying(spiral_cfl()),
+    "spiral_2p5_open_cad_mm": lambda: cad_export(spiral_cfl(capped=False)),
+}
+# name -> constructor (no arguments) of a lamp mesh in metres, in the lamp frame (centre at the
+# origin; upright ones hang along -z, "_side" ones lie along y). Names say: the kind (stick_nU,
+# spiral_<turns per strand>t_p<strand pitch in mm>), "_open" for uncapped tube ends, "_coarse" /
+# "_fine" for the tessellation (default: 16 around), "_cad_mm" for a millimetre triangle soup
+# (cad_export) and "_side" for a lamp lying on its side.
+ZOO = {name: _named(make, name) for name, make in _ZOO_MAKERS.items()}
 
 
 # ---------------------------------------------------------------------------------------------

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from solver.errors import SolverError
-from solver.lamps import (ballast_housing, desk, desk_grid_points, spiral_centreline, spiral_cfl, stick_3u,
-                          stick_3u_centrelines, tube_mesh)
+from solver.lamps import (ZOO, ballast_housing, cad_export, desk, desk_grid_points, lying, spiral_centreline,
+                          spiral_cfl, stick_3u, stick_3u_centrelines, stick_centrelines, stick_lamp, tube_mesh)
 from solver.mesh import is_closed, orientation, triangle_geometry
 
 
@@ -227,6 +227,76 @@ def test_stick_3u():
     side = area(mesh) - 6 * polygon_area(m, r)
     prism = 2 * m * r * np.sin(np.pi / m) * sum(polyline_length(c) for c in cls)
     assert 1 - turning_angles(cls[0]).max() ** 2 / 8 <= side / prism <= 1 + 1e-9
+
+
+@pytest.mark.parametrize("n_u, kw", [(2, dict(leg_circle_radius_m=0.011)), (4, dict(leg_circle_radius_m=0.019))])
+def test_stick_lamps_of_2u_and_4u(n_u, kw):
+    mesh = stick_lamp(n_u, **kw)
+    assert is_closed(mesh) and orientation(mesh) == "outward"
+    assert len(mesh.triangles) == n_u * (2 * 16 * 60 + 32)
+    cls = stick_centrelines(n_u, **kw)
+    # 2 n_u legs at equal steps: adjacent legs (of different tubes too) 2 R sin(pi / (2 n_u)) apart
+    tops = np.array([[c[0], c[-1]] for c in cls]).reshape(-1, 3)
+    ang = np.sort(np.arctan2(tops[:, 1], tops[:, 0]) % (2 * np.pi))
+    assert np.diff(ang) == pytest.approx(np.full(2 * n_u - 1, np.pi / n_u), abs=1e-12)
+    bend = kw["leg_circle_radius_m"] * np.sin(np.pi / (2 * n_u))
+    for c in cls:
+        assert min_curvature_radius(c) == pytest.approx(bend, rel=1e-6)
+    allc = np.concatenate(cls)
+    owner = np.repeat(np.arange(n_u), [len(c) for c in cls])
+    d = np.linalg.norm(allc[:, None] - allc[None], axis=-1)
+    assert d[owner[:, None] != owner[None]].min() > 0.012  # tubes do not touch
+
+
+def test_open_lamps_lose_exactly_their_caps():
+    for closed, open_ in ((stick_lamp(3), stick_lamp(3, capped=False)),
+                          (spiral_cfl(), spiral_cfl(capped=False))):
+        assert is_closed(closed) and not is_closed(open_)
+        caps = len(closed.triangles) - len(open_.triangles)
+        assert caps == (6 if len(closed.triangles) == 5856 else 2) * 16
+        # the side walls are the same triangles: the areas differ by the caps' 16-gons
+        n_caps = caps // 16
+        r = 0.006 if n_caps == 6 else 0.0045
+        assert area(closed) - area(open_) == pytest.approx(n_caps * polygon_area(16, r), rel=1e-9)
+
+
+def test_lying_turns_the_axis_about_the_centre():
+    m = spiral_cfl(segments_around=6, segments_per_turn=12)
+    s = lying(m)
+    assert np.allclose(s.vertices[:, 0], m.vertices[:, 0])
+    assert np.allclose(s.vertices[:, 1], -m.vertices[:, 2]) and np.allclose(s.vertices[:, 2], m.vertices[:, 1])
+    assert area(s) == pytest.approx(area(m), rel=1e-12) and orientation(s) == "outward"
+
+
+def test_cad_export_is_a_rounded_millimetre_soup():
+    m = stick_3u(segments_per_leg=4, segments_per_bend=4, segments_around=8)
+    c = cad_export(m)
+    assert len(c.vertices) == 3 * len(m.triangles)  # nothing shared
+    assert np.abs(c.corners - m.corners).max() <= 0.5e-6 + 1e-15  # rounded to 1 um
+    assert np.abs(c.vertices * 1000 - np.round(c.vertices * 1000, 3)).max() < 1e-9
+    assert is_closed(c)  # identical positions weld back into the watertight mesh
+
+
+def test_zoo_lamps_are_what_their_names_say():
+    assert len(ZOO) >= 12
+    for name, make in ZOO.items():
+        m = make()
+        assert m.name == name
+        assert is_closed(m) == ("_open" not in name), name
+        assert orientation(m) == "outward", name
+        lo, hi = m.vertices.min(0), m.vertices.max(0)
+        ext = hi - lo
+        long_axis = 1 if name.endswith("_side") else 2
+        assert int(np.argmax(ext)) == long_axis, name  # the tubes run along the lamp's axis
+        assert abs(lo[long_axis] + hi[long_axis]) < 1e-5, name  # centred on the luminous centre
+        assert 0.03 < ext.max() < 0.12 and 0.03 < ext.min() < 0.06, name  # CFL sizes, in metres
+        around = 8 if "coarse" in name else 24 if "fine" in name else 16
+        edges = np.linalg.norm(m.corners[:, 1] - m.corners[:, 0], axis=1)
+        assert np.median(edges) < (0.04 if around == 8 else 0.02), name
+    for kind in ("stick_2u", "stick_3u", "stick_4u", "spiral_2t", "spiral_3t", "spiral_4t"):
+        assert any(n.startswith(kind) for n in ZOO), kind
+    for tag in ("_open", "_coarse", "_fine", "_side", "_cad_mm"):
+        assert any(tag in n for n in ZOO), tag
 
 
 def test_ballast_housing_is_an_exact_frustum():
