@@ -130,25 +130,148 @@ def triangle_geometry(corners: np.ndarray):
     return corners.mean(axis=1), normals, 0.5 * norm
 
 
+def weld_index(vertices: np.ndarray) -> np.ndarray:
+    """(V,) index of each vertex's first copy among vertices at bit-identical positions (-0.0 and
+    0.0 count as equal): a lexicographic sort of the coordinates' bit patterns, cheaper than
+    np.unique(axis=0)."""
+    bits = np.ascontiguousarray(vertices + 0.0).view(np.int64).reshape(-1, 3)  # + 0.0: -0.0 -> 0.0
+    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
+    sb = bits[order]
+    new = np.ones(len(sb), dtype=bool)
+    new[1:] = (sb[1:] != sb[:-1]).any(1)
+    first = order[np.nonzero(new)[0]][np.cumsum(new) - 1]  # first copy (in sort order) per group
+    out = np.empty(len(order), dtype=np.int64)
+    out[order] = first
+    return out
+
+
 def _welded_triangles(mesh: Mesh) -> np.ndarray:
     """Triangles re-indexed so that vertices at identical positions share one index."""
-    _, inverse = np.unique(mesh.vertices, axis=0, return_inverse=True)
-    return inverse.reshape(-1)[mesh.triangles]
+    return weld_index(mesh.vertices)[mesh.triangles]
+
+
+@dataclass(frozen=True)
+class EdgeTopology:
+    """Directed edges of the welded triangles: edge e = 3 t + k runs from corner k of triangle t to
+    corner k + 1; twin[e] is the index of its reverse edge, -1 when there is none."""
+
+    triangles: np.ndarray  # (T, 3) welded vertex indices
+    start: np.ndarray  # (3T,)
+    end: np.ndarray  # (3T,)
+    twin: np.ndarray  # (3T,)
+    manifold: bool  # no directed edge occurs twice
+
+
+def edge_topology(mesh: Mesh) -> EdgeTopology:
+    t = _welded_triangles(mesh)
+    a, b = t.reshape(-1), t[:, [1, 2, 0]].reshape(-1)
+    nv = np.int64(len(mesh.vertices))
+    key = a * nv + b
+    order = np.argsort(key)  # unique keys when manifold: a stable sort is not needed (and 5x slower)
+    sk = key[order]
+    manifold = not (sk[1:] == sk[:-1]).any()
+    rev = b * nv + a
+    pos = np.minimum(np.searchsorted(sk, rev), len(sk) - 1)
+    twin = np.where((sk[pos] == rev) & (a != b), order[pos], -1)
+    return EdgeTopology(t, a, b, twin, bool(manifold))
 
 
 def is_closed(mesh: Mesh) -> bool:
     """True when the mesh is watertight and consistently oriented: every directed edge occurs once
     and its reverse occurs once (vertices at identical positions are welded first)."""
-    t = _welded_triangles(mesh)
-    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    directed = directed[directed[:, 0] != directed[:, 1]]
-    uniq, counts = np.unique(directed, axis=0, return_counts=True)
-    if (counts != 1).any():
-        return False
-    reverse = uniq[:, ::-1]
-    # every reversed edge must also be present
-    key = lambda a: a[:, 0] * (int(t.max()) + 1) + a[:, 1]  # noqa: E731
-    return bool(np.isin(key(reverse), key(uniq)).all())
+    top = edge_topology(mesh)
+    return top.manifold and bool((top.twin >= 0).all())
+
+
+def boundary_loops(top: EdgeTopology) -> list[np.ndarray] | None:
+    """The mesh's holes: each a closed loop of welded vertex indices in the direction of its
+    boundary edges (directed edges without a reverse). None when the boundary is not a set of
+    simple loops (a vertex where two holes touch, a non-manifold edge)."""
+    open_e = np.nonzero(top.twin < 0)[0]
+    if not top.manifold:
+        return None
+    if len(open_e) == 0:
+        return []
+    a, b = top.start[open_e], top.end[open_e]
+    if len(np.unique(a)) != len(a):
+        return None
+    nxt = np.full(int(max(a.max(), b.max())) + 1, -1, dtype=np.int64)
+    nxt[a] = b
+    seen = np.zeros(len(nxt), dtype=bool)
+    loops = []
+    for v0 in a:  # loops are few (tube ends), each walked once
+        if seen[v0]:
+            continue
+        loop, v = [], int(v0)
+        while not seen[v]:
+            seen[v] = True
+            loop.append(v)
+            v = int(nxt[v])
+            if v < 0:
+                return None
+        if v != v0:
+            return None
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
+
+
+def cap_holes(mesh: Mesh, planarity: float = 1e-3, topology: EdgeTopology | None = None
+              ) -> tuple[Mesh | None, str]:
+    """Fans of triangles that close every hole of an open mesh, for use as non-emitting occluders,
+    and the reason when they would not be safe.
+
+    With one-sided emission a ray that enters a hole of an outward-oriented surface meets the back
+    of the surface (which emits nothing) before any front face, so a lid on the hole changes
+    nothing anyone outside sees, provided that: every hole is a simple loop, planar (every vertex
+    within `planarity` x the loop's radius of its mean plane) and star-shaped around its centroid
+    (so the fan lies in the hole), mesh and lids enclose a volume behind the emitting side
+    (orientation 'outward': a flat sheet is not capped), and no ray can enter through one lid
+    and leave through another (no lid lies on the inner side of another's plane: a straight tube
+    open at both ends fails this). Returns (lids as a Mesh of fan triangles, "") or (None, reason).
+    """
+    top = topology if topology is not None else edge_topology(mesh)
+    loops = boundary_loops(top)
+    if loops is None:
+        return None, "its boundary is not a set of simple loops"
+    if not loops:
+        return None, "it has no holes"
+    v = mesh.vertices
+    verts, tris, planes = [], [], []
+    nv = 0
+    for loop in loops:
+        p = v[loop]
+        c = p.mean(0)
+        # the loop runs along boundary edges as the mesh's triangles do; the lid runs against them,
+        # so its normal (Newell's area vector of the reversed loop) points out of the hole
+        q, qn = p[::-1], np.roll(p[::-1], -1, axis=0)
+        area_vec = 0.5 * np.cross(q - c, qn - c).sum(0)
+        size = float(np.sqrt(((p - c) ** 2).sum(1)).max())
+        norm = float(np.linalg.norm(area_vec))
+        if len(loop) < 3 or norm <= 1e-12 * size * size:
+            return None, "a hole has no area"
+        n = area_vec / norm
+        if np.abs((p - c) @ n).max() > planarity * size:
+            return None, "a hole is not planar"
+        fan = np.cross(q - c, qn - c) @ n
+        if (fan <= 0).any():
+            return None, "a hole is not star-shaped around its centre"
+        k = len(loop)
+        verts.append(np.concatenate([q, c[None]]))
+        j = np.arange(k)
+        tris.append(np.stack([np.full(k, k), j, (j + 1) % k], 1) + nv)
+        planes.append((n, float(n @ c), size))
+        nv += k + 1
+    for i, (ni, oi, si) in enumerate(planes):
+        for j, vj in enumerate(verts):
+            if i != j and ((vj @ ni - oi) < -planarity * si).any():
+                return None, "a ray could pass through the lamp from one hole to another"
+    # each lid edge on the loop is the reverse of a boundary edge and the fan's spokes pair up, so
+    # mesh + lids is closed by construction (tests/test_accuracy.py checks it with is_closed)
+    lids = Mesh(np.concatenate(verts), np.concatenate(tris).astype(np.int64), None, mesh.name + "_lids")
+    if orientation(Mesh(np.concatenate([v, lids.vertices]),
+                        np.concatenate([mesh.triangles, lids.triangles + len(v)]))) != "outward":
+        return None, "with lids it would not enclose a volume on its back side"  # a sheet, or inward
+    return lids, ""
 
 
 def orientation(mesh: Mesh) -> str:

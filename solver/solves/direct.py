@@ -14,7 +14,8 @@ import numpy as np
 
 from ..formfactors.analytic import point_triangle_form_factors
 from ..errors import Cancelled, SolverError
-from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, orientation, triangle_geometry
+from ..mesh import (Mesh, bounding_sphere, cap_holes, edge_topology, make_patches, orientation,
+                    triangle_geometry)
 from ..formfactors.views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
@@ -24,6 +25,7 @@ DEFAULT_RESOLUTION = {"hemicube": 128, "paper": 128, "focused": 48, "hybrid": 64
 # within FOCUS_MIN_DISTANCE sphere radii of the lamp (measured on the spiral's near field: hemicube
 # 128 gives 0.11 % RMS, 256 gives 0.03 %)
 FALLBACK_FACTOR = 2
+CAP_HOLES = True  # close an open emitter's holes with non-emitting lids (mesh.cap_holes); False only to measure it
 PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall out of the CPU caches (measured: 2.2 ms per receiver at 4-8 receivers of 8k triangles, 4.6 ms at 16 or more)
 
 
@@ -59,17 +61,25 @@ class SceneContext:
     n_emit: int
     all_planes: np.ndarray  # (T_all, 4) unit normal and offset n . corner0 of every triangle
     all_spheres: np.ndarray  # (T_all, 4) centroid and circumradius-bound of every triangle
-    closed: bool
+    closed: bool  # back faces can be culled: the emitter is closed, or closed by non-emitting lids
     convex: bool  # flat, or closed and convex: it cannot shadow itself
     centre: np.ndarray
     radius: float
     near: float
+    watertight: bool = True  # the emitter mesh itself is closed
+    n_lids: int = 0  # non-emitting lid triangles on the emitter's holes, after the emitter's
+    lid_note: str = ""  # why an open emitter got no lids
 
 
 def _is_convex(corners: np.ndarray, normals: np.ndarray, vertices: np.ndarray, tol: float) -> bool:
     """True when every vertex lies on or behind every triangle's plane (a closed convex surface
-    cannot hide any part of itself from an outside point)."""
+    cannot hide any part of itself from an outside point). 64 planes spread over the mesh first:
+    a lamp that can shadow itself has vertices in front of nearly every plane, so it is rejected
+    in a fraction of the full test's time."""
     off = np.einsum("ti,ti->t", normals, corners[:, 0])
+    few = np.linspace(0, len(normals) - 1, min(64, len(normals))).astype(np.int64)
+    if (vertices @ normals[few].T - off[few] > tol).any():
+        return False
     step = max(1, 2_000_000 // max(len(vertices), 1))
     for s in range(0, len(normals), step):
         if (vertices @ normals[s:s + step].T - off[s:s + step] > tol).any():
@@ -91,8 +101,18 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         verts, tri = _welded(make_patches(emitter, emitter_patch_size_m).corners - centre_w)
     corners = verts[tri]
     _, normals, areas = triangle_geometry(corners)
+    top = edge_topology(Mesh(verts, tri))
+    watertight = top.manifold and bool((top.twin >= 0).all())
+    lids, lid_note = None, ""
+    if not watertight:
+        lids, lid_note = cap_holes(Mesh(verts, tri, None, emitter.name), topology=top) if CAP_HOLES \
+            else (None, "lids switched off")
     all_v, all_t = [verts], [tri]
     nv = len(verts)
+    if lids is not None:  # non-emitting occluders right after the emitter (cap_holes says why safe)
+        all_v.append(lids.vertices)
+        all_t.append(lids.triangles + nv)
+        nv += len(lids.vertices)
     for o in occluders:
         all_v.append(o.vertices - centre_w)
         all_t.append(o.triangles + nv)
@@ -100,11 +120,11 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
     all_corners = np.concatenate(all_v)[np.concatenate(all_t)]
     cen, nrm_all, _ = triangle_geometry(all_corners)
     rad = np.sqrt(((all_corners - cen[:, None, :]) ** 2).sum(-1).max(1))
-    closed = is_closed(emitter)
+    closed = watertight or lids is not None
     # no part can hide another from any outside point: a closed convex surface, or a flat one
     flat = bool((normals @ normals[0] > 1 - 1e-12).all()) and bool(
         (np.abs((verts - corners[0, 0]) @ normals[0]) <= 1e-9 * radius).all())
-    convex = flat or (closed and _is_convex(corners, normals, verts, 1e-9 * radius))
+    convex = flat or (watertight and _is_convex(corners, normals, verts, 1e-9 * radius))
     return SceneContext(
         offset=centre_w, emit_corners=corners, emit_normals=normals, emit_areas=areas,
         emit_offset=np.einsum("ti,ti->t", normals, corners[:, 0]),
@@ -112,7 +132,8 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         n_emit=len(corners), closed=closed, convex=convex, centre=np.zeros(3), radius=radius,
         near=1e-6 * radius,
         all_planes=np.column_stack([nrm_all, np.einsum("ti,ti->t", nrm_all, all_corners[:, 0])]),
-        all_spheres=np.column_stack([cen, rad]))
+        all_spheres=np.column_stack([cen, rad]), watertight=watertight,
+        n_lids=0 if lids is None else len(lids.triangles), lid_note=lid_note)
 
 
 def _check_receivers(points, normals):
@@ -219,7 +240,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     res = _check_method(method, resolution)
     p, n = _check_receivers(points, normals)
     ctx = build_context(emitter, occluders, emitter_patch_size_m)
-    if ctx.closed and orientation(emitter) == "inward":
+    if ctx.watertight and orientation(emitter) == "inward":
         raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
                           "itself); flip its faces")
     m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
@@ -256,7 +277,11 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
             decisions["hemicube_resolution"] = fallback_resolution(res)
     if counts["clamped"]:
         decisions["clamped_receivers"] = counts["clamped"]  # form factor sum > 1 scaled back to 1
-    decisions["emitter_closed"] = ctx.closed
+    decisions["emitter_closed"] = ctx.watertight
+    if not ctx.watertight:
+        decisions["emitter_holes"] = (
+            f"closed by {ctx.n_lids} non-emitting lid triangles: back faces culled as for a closed lamp"
+            if ctx.n_lids else f"left open ({ctx.lid_note}): back faces rasterised as blockers")
     decisions["emitter_convex"] = ctx.convex
     return IrradianceResult(
         irradiance=e, unit=unit, form_factor=ffsum, patch_irradiance_sum=patch_sum, exitance=m,
