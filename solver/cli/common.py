@@ -99,6 +99,29 @@ def exr_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def tolerance_arg(text: str) -> float:
+    from ..solves.accuracy import TOLERANCE_RANGE
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    lo, hi = TOLERANCE_RANGE
+    if not math.isfinite(value) or not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"must be a relative error between {lo:g} and {hi:g} "
+                                         f"(0.005 = 0.5 %), got {text}")
+    return value
+
+
+def add_tolerance(p, default=None):
+    """--tolerance REL: the target relative RMS error (solves/accuracy.py). For the scene and
+    photometry commands too: pass args.tolerance to direct.resolve_accuracy (or
+    accuracy.choose_resolution) and put its error_estimate in the summary."""
+    p.add_argument("--tolerance", type=tolerance_arg, default=default, metavar="REL",
+                   help="target relative RMS error of the results (default 0.005 = 0.5 %%): auto picks "
+                        "the method and resolution that meet it at the least cost; --resolution "
+                        "overrides it")
+
+
 def add_common(p, methods, default_method):
     """Options of every command that reads one emitter."""
     p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj or .ply)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 
 from ..solves.escape import ESCAPE_METHODS, compute_escape
-from .common import (Console, Progress, add_common, check_outputs, json_writer, load_emitter,
+from .common import (Console, Progress, add_common, add_tolerance, check_outputs, json_writer, load_emitter,
                      nonneg_int, positive_float, write_outputs)
 
 NAME = "escape"
@@ -14,6 +14,7 @@ def add_parser(sub):
     esc = sub.add_parser("escape", help="escape fraction and self form factor of a lamp",
                          description="Fraction of the light leaving the lamp surface that escapes it.")
     add_common(esc, ESCAPE_METHODS, "hemicube")
+    add_tolerance(esc)
     esc.add_argument("--patch-size", type=positive_float, metavar="METRES",
                      help="cut the emitter into patches no longer than this")
     esc.add_argument("--max-samples", type=nonneg_int, metavar="N", default=1000,
@@ -29,7 +30,7 @@ def run(args, console: Console) -> int:
     try:
         result = compute_escape(emitter, method=args.method, resolution=args.resolution,
                                 patch_size_m=args.patch_size, max_samples=args.max_samples or None,
-                                progress=progress)
+                                progress=progress, tolerance=args.tolerance)
     finally:
         progress.finish()
     seconds = time.perf_counter() - t0
@@ -43,12 +44,19 @@ def run(args, console: Console) -> int:
            "emitter_area": None if area is None else float(area),
            "emitter_triangles": int(len(emitter.triangles)), "method": method, "resolution": resolution,
            "seconds": seconds, "solver_seconds": float(getattr(result, "seconds", seconds)),
+           "error_estimate": getattr(result, "error_estimate", None),
+           "decisions": getattr(result, "decisions", None),
            "inputs": {"emitter": str(args.emitter), "unit": args.unit, "patch_size_m": args.patch_size,
-                      "max_samples": args.max_samples, "flip_normals": args.flip_normals}}
+                      "max_samples": args.max_samples, "flip_normals": args.flip_normals,
+                      "tolerance": args.tolerance, "requested_resolution": args.resolution}}
     if args.json:
         write_outputs({args.json: json_writer(doc)})
     se = f" +- {doc['standard_error']:.4f} (sampling, {doc['samples']} patches)" if doc["standard_error"] else ""
     print(f"escape fraction: {doc['escape_fraction']:.4f}{se}")
     print(f"F_self: {doc['self_form_factor']:.4f}")
     print(f"method: {method}" + (f", resolution {resolution}" if resolution else "") + f", {seconds:.2f} s")
+    est = doc["error_estimate"] or {}
+    if est.get("rms") is not None:
+        print(f"estimated error of the escape fraction: {100 * est['rms']:.2g} % (resolution "
+              f"{100 * est['resolution_part']:.2g} %, sampling {100 * est['sampling_part']:.2g} %)")
     return 0

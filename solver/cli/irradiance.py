@@ -12,7 +12,6 @@ N contiguous blocks computed in a "spawn" process pool (workers.py), identical t
 """
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -22,12 +21,12 @@ from ..errors import SolverError
 from ..formats.lightmap import bake_lightmap
 from ..formats.meshio import read_points_csv, result_csv_text
 from ..mesh import make_patches
-from ..solves.direct import METHODS
+from ..solves.direct import METHODS, build_context, resolve_accuracy
 from ..stats import integral, summary
-from .common import (Console, Progress, add_common, check_outputs, decisions_text, exr_size,
+from .common import (Console, Progress, add_common, add_tolerance, check_outputs, decisions_text, exr_size,
                      json_writer, load_emitter, load_mesh, nonneg_int, positive_float, text_writer,
                      workers_arg, write_outputs)
-from .workers import run_irradiance_blocks
+from .workers import MIN_RECEIVERS_PER_WORKER, run_irradiance_blocks, worker_count
 
 NAME = "irradiance"
 
@@ -36,6 +35,7 @@ def add_parser(sub):
     irr = sub.add_parser("irradiance", help="irradiance / illuminance on receivers",
                          description="Irradiance (W/m2) or illuminance (lux) on receiver points or mesh patches.")
     add_common(irr, METHODS, "auto")
+    add_tolerance(irr)
     flux = irr.add_mutually_exclusive_group(required=True)
     flux.add_argument("--flux-lm", type=positive_float, metavar="F", help="lamp flux in lumens (result in lux)")
     flux.add_argument("--flux-w", type=positive_float, metavar="F", help="lamp flux in watts (result in W/m2)")
@@ -49,8 +49,9 @@ def add_parser(sub):
                      help="cut a receiver mesh into patches no longer than this (default: its triangles)")
     irr.add_argument("--emitter-patch-size", type=positive_float, metavar="METRES",
                      help="cut the emitter into patches no longer than this (default: its triangles)")
-    irr.add_argument("--workers", type=workers_arg, default=os.cpu_count() or 1, metavar="N",
-                     help="processes to split the receivers over (default: all cores)")
+    irr.add_argument("--workers", type=workers_arg, default=None, metavar="N",
+                     help="processes to split the receivers over (default: all cores, one per "
+                          f"{MIN_RECEIVERS_PER_WORKER} receivers at most)")
     irr.add_argument("--out", required=True, metavar="RESULT.csv", help="per-receiver result CSV")
     irr.add_argument("--exr", metavar="LIGHTMAP.exr", help="float lightmap in the receiver mesh's UV space")
     irr.add_argument("--exr-size", type=exr_size, metavar="WxH", help="lightmap size, e.g. 1024x512")
@@ -92,18 +93,25 @@ def run(args, console: Console) -> int:
                               f"texture coordinates)")
         patches = make_patches(rmesh, args.patch_size)
         points, normals, areas = patches.centroids, patches.normals, patches.areas
+    t0 = time.perf_counter()
+    # method, resolution and error estimate decided once here, so every worker runs the same
+    ctx = build_context(emitter, occluders, args.emitter_patch_size)
+    method, res, near_res, estimate, chosen = resolve_accuracy(
+        ctx, points, normals, len(occluders), args.method, args.resolution, None, args.tolerance,
+        estimate_error=True)
     kwargs = dict(flux_lm=args.flux_lm, flux_w=args.flux_w, exitance_w_m2=args.exitance_w_m2,
-                  occluders=occluders, method=args.method, resolution=args.resolution,
-                  emitter_patch_size_m=args.emitter_patch_size)
+                  occluders=occluders, method=method, resolution=res, near_resolution=near_res,
+                  error_estimate=estimate, emitter_patch_size_m=args.emitter_patch_size)
+    workers = worker_count(args.workers, len(points), method)
     console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles; "
-                 f"{len(points)} receivers; {min(args.workers, len(points))} worker(s)")
+                 f"{len(points)} receivers; {workers} worker(s)")
 
     progress = Progress("irradiance", args.quiet)
-    t0 = time.perf_counter()
     try:
-        result = run_irradiance_blocks(emitter, points, normals, kwargs, args.workers, progress)
+        result = run_irradiance_blocks(emitter, points, normals, kwargs, workers, progress)
     finally:
         progress.finish()
+    result.decisions = {**chosen, **result.decisions}
     seconds = time.perf_counter() - t0
     values = np.asarray(result.irradiance, dtype=np.float64)
     if not np.isfinite(values).all():
@@ -131,12 +139,14 @@ def run(args, console: Console) -> int:
         "resolution": result.resolution,
         "seconds": seconds,
         "solver_seconds": float(result.seconds),
-        "workers": int(max(1, min(args.workers, len(values)))),
+        "workers": int(workers),
+        "error_estimate": result.error_estimate,
         "decisions": result.decisions,
         "inputs": {"emitter": str(args.emitter), "receivers": str(args.receivers),
                    "occluders": [str(p) for p in args.occluder], "unit": args.unit,
                    "flux_lm": args.flux_lm, "flux_w": args.flux_w, "exitance_w_m2": args.exitance_w_m2,
-                   "requested_method": args.method, "patch_size_m": args.patch_size,
+                   "requested_method": args.method, "requested_resolution": args.resolution,
+                   "tolerance": args.tolerance, "patch_size_m": args.patch_size,
                    "emitter_patch_size_m": args.emitter_patch_size, "flip_normals": args.flip_normals},
     }
     files = {args.out: text_writer(result_csv_text(points, normals, values))}
@@ -159,6 +169,10 @@ def run(args, console: Console) -> int:
               f"mean {stats['mean']:.4g}  max {stats['max']:.4g}  U0 {stats['u0']:.3f}")
         if flux_received is not None:
             print(f"flux received: {flux_received:.4g} {flux_unit} on {doc['receiver_area']:.4g} m2")
+        est = result.error_estimate
+        if est.get("rms") is not None:
+            print(f"estimated error: RMS {100 * est['rms']:.2g} %, max {100 * est['max']:.2g} %"
+                  + (f" (tolerance {100 * args.tolerance:g} %)" if args.tolerance else ""))
         print(f"method: {result.method}" + (f", resolution {result.resolution}" if result.resolution else "")
               + f", {seconds:.2f} s")
     return 0

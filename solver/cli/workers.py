@@ -4,6 +4,7 @@ worker's."""
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue as queue_mod
 import signal
 
@@ -13,6 +14,20 @@ from ..solves.direct import compute_irradiance
 from .common import jsonable
 
 _QUEUE = None
+# a worker process costs about 0.35 s to start (spawn, import numpy and the solver, receive the
+# lamp; measured on this 2-core machine, docs/benchmark.md "Fixed costs") and saves about half of
+# 1 to 2 ms per receiver: below this many receivers per extra worker it does not pay
+MIN_RECEIVERS_PER_WORKER = 400
+
+
+def worker_count(requested, receivers: int, method: str = "auto") -> int:
+    """Processes to use. requested None (the default): every core, but one per
+    MIN_RECEIVERS_PER_WORKER receivers at most (analytic is cheap per receiver: 4x that); a number
+    given by hand is used as is (up to one per receiver)."""
+    if requested is not None:
+        return int(max(1, min(int(requested), receivers)))
+    per = MIN_RECEIVERS_PER_WORKER * (4 if method == "analytic" else 1)
+    return int(max(1, min(os.cpu_count() or 1, receivers // per)))
 
 
 def _init_worker(q):

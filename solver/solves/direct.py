@@ -29,6 +29,10 @@ CAP_HOLES = True  # close an open emitter's holes with non-emitting lids (mesh.c
 PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall out of the CPU caches (measured: 2.2 ms per receiver at 4-8 receivers of 8k triangles, 4.6 ms at 16 or more)
 
 
+NOT_ESTIMATED = {"rms": None, "max": None,
+                 "method": "not estimated (resolution fixed by hand; pass estimate_error=True)"}
+
+
 @dataclass
 class IrradianceResult:
     irradiance: np.ndarray          # (R,) lux when flux_lm was given, else W/m2
@@ -43,6 +47,8 @@ class IrradianceResult:
     decisions: dict = field(default_factory=dict)   # what auto chose and why, culling counts
     seconds: float = 0.0
     matrix: np.ndarray | None = None  # (R, P) form factors, only with keep_matrix=True
+    # {rms, max (relative), method (how it was obtained)}: accuracy.py; rms None when not estimated
+    error_estimate: dict = field(default_factory=lambda: dict(NOT_ESTIMATED))
 
 
 @dataclass
@@ -210,8 +216,9 @@ def fallback_resolution(res: int) -> int:
     return min(RESOLUTION_RANGE[1], FALLBACK_FACTOR * res)
 
 
-def form_factor_chunk(ctx, p, n, method, res, counts):
-    """(Rc, P) form factors for one chunk of receivers (local coordinates)."""
+def form_factor_chunk(ctx, p, n, method, res, counts, near_res=None):
+    """(Rc, P) form factors for one chunk of receivers (local coordinates); focused and hybrid use a
+    hemicube of near_res (default fallback_resolution(res)) for receivers near the lamp."""
     if method == "analytic":
         return point_triangle_form_factors(p, n, ctx.emit_corners, ctx.emit_normals)
     if method in ("hemicube", "paper"):
@@ -219,7 +226,7 @@ def form_factor_chunk(ctx, p, n, method, res, counts):
         return projected_form_factors(p, n, ctx, method, res, "hemicube")
     far = np.linalg.norm(p - ctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * ctx.radius
     out = np.zeros((len(p), ctx.n_emit))
-    hres = fallback_resolution(res)
+    hres = near_res or fallback_resolution(res)
     if far.any():
         out[far] = projected_form_factors(p[far], n[far], ctx, method, res, "focused")
     if (~far).any():
@@ -229,11 +236,44 @@ def form_factor_chunk(ctx, p, n, method, res, counts):
     return out
 
 
+def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, tolerance=None,
+                     near_resolution=None, estimate_error=False):
+    """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto without a
+    resolution, or focused / hemicube with a tolerance and no resolution: accuracy.choose_resolution
+    (default tolerance accuracy.DEFAULT_TOLERANCE for auto). Otherwise plan()'s fixed settings, with
+    an estimate when estimate_error is True. The command line calls this once in the parent so
+    that every worker process runs the same settings."""
+    from . import accuracy
+    chooses = resolution is None and (method == "auto" or (tolerance is not None and method in ("focused", "hemicube")))
+    if chooses:
+        tol = accuracy.DEFAULT_TOLERANCE if tolerance is None else tolerance
+        method_used, res, est, decisions = accuracy.choose_resolution(
+            ctx, points, normals, tol, n_occluders=n_occluders, exitance=m, method=method)
+        if method_used in ("hemicube", "paper") and res % 2:
+            res += 1
+        return method_used, res, decisions.get("hemicube_resolution"), est, decisions
+    if tolerance is not None:
+        accuracy.check_tolerance(tolerance)
+    method_used, res, decisions = plan(ctx, n_occluders, method, resolution)
+    near_res = near_resolution if method_used in ("focused", "hybrid") else None
+    est = dict(NOT_ESTIMATED)
+    if estimate_error or tolerance is not None:
+        est = accuracy.estimate_error(ctx, points, normals, method_used, res, near_res,
+                                      n_occluders=n_occluders, exitance=m)
+        if tolerance is not None and est["rms"] is not None and est["rms"] > tolerance:
+            decisions["tolerance_not_met"] = (f"estimated RMS {est['rms']:.3g} > tolerance {tolerance:g} "
+                                              f"at the resolution given by hand")
+    return method_used, res, near_res, est, decisions
+
+
 def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                      patch_exitance=None, occluders=(), method="auto", resolution=None,
-                     emitter_patch_size_m=None, keep_matrix=False, chunk=None):
+                     emitter_patch_size_m=None, keep_matrix=False, chunk=None, tolerance=None,
+                     near_resolution=None, estimate_error=False, error_estimate=None):
     """Generator form of compute_irradiance: yields (done, total) after each chunk of receivers and
-    returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it)."""
+    returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it).
+    error_estimate: a dict to report as is instead of estimating (the command line's workers run
+    settings resolved once by resolve_accuracy)."""
     t0 = time.perf_counter()
     if not isinstance(emitter, Mesh):
         raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
@@ -244,7 +284,14 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
         raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
                           "itself); flip its faces")
     m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
-    method_used, res, decisions = plan(ctx, len(occluders), method, res)
+    if near_resolution is not None:
+        near_resolution = _check_method(method, near_resolution)
+    if error_estimate is not None:
+        method_used, res, decisions = plan(ctx, len(occluders), method, res)
+        near_res, est = near_resolution, dict(error_estimate)
+    else:
+        method_used, res, near_res, est, decisions = resolve_accuracy(
+            ctx, p, n, len(occluders), method, res, m, tolerance, near_resolution, estimate_error)
     p = p - ctx.offset
     total = len(p)
     views_per = 5 if method_used in ("hemicube", "paper") else 1
@@ -255,7 +302,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     matrix = np.empty((total, ctx.n_emit)) if keep_matrix else None
     counts = {"focused": 0, "hemicube": 0, "clamped": 0}
     for s in range(0, total, size):
-        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts)
+        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts, near_res)
         # a point sees at most its whole hemisphere: hybrid (analytic factors times visibility)
         # can exceed 1 only for a receiver within rounding of a surface; scale it back and say so.
         # (analytic ignores occlusion by definition and may exceed 1 inside a self-shadowing lamp.)
@@ -274,7 +321,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
         decisions["focused_receivers"] = counts["focused"]
         decisions["hemicube_receivers"] = counts["hemicube"]
         if counts["hemicube"]:
-            decisions["hemicube_resolution"] = fallback_resolution(res)
+            decisions["hemicube_resolution"] = near_res or fallback_resolution(res)
     if counts["clamped"]:
         decisions["clamped_receivers"] = counts["clamped"]  # form factor sum > 1 scaled back to 1
     decisions["emitter_closed"] = ctx.watertight
@@ -287,7 +334,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
         irradiance=e, unit=unit, form_factor=ffsum, patch_irradiance_sum=patch_sum, exitance=m,
         emitter_area_m2=float(ctx.emit_areas.sum()), emitter_triangles=len(emitter.triangles),
         method=method_used, resolution=res, decisions=decisions,
-        seconds=time.perf_counter() - t0, matrix=matrix)
+        seconds=time.perf_counter() - t0, matrix=matrix, error_estimate=est)
 
 
 def run_steps(gen, progress=None):
@@ -304,17 +351,26 @@ def run_steps(gen, progress=None):
 
 def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                        patch_exitance=None, occluders=(), method="auto", resolution=None,
-                       emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None):
+                       emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None,
+                       tolerance=None, near_resolution=None, estimate_error=False, error_estimate=None):
     """Irradiance E_j = sum_i M_i F(j -> i) at receiver points (R, 3) with unit normals (R, 3).
 
     Exactly one of: flux_lm (results in lux), flux_w (W/m2), exitance_w_m2 (uniform exitance,
     W/m2; with 1 the result is the form factor), patch_exitance (per emitter patch, W/m2). Flux is
     spread uniformly over the emitter's area. Methods: see METHODS and views.py. Raises SolverError
     for bad input and Cancelled when progress(done, total) returns False.
+
+    Accuracy (solves/accuracy.py): method 'auto' without a resolution picks the method and the
+    resolutions (focused far from the lamp, hemicube near it: near_resolution) that meet
+    `tolerance`, the target relative RMS error (default 0.005), at the least cost, and reports
+    result.error_estimate {rms, max, method}; so do 'focused' and 'hemicube' given a tolerance and
+    no resolution. A resolution given by hand is used as is; estimate_error=True (or a tolerance)
+    then estimates its error the same way.
     """
     gen = irradiance_steps(emitter, points, normals, flux_lm=flux_lm, flux_w=flux_w,
                            exitance_w_m2=exitance_w_m2, patch_exitance=patch_exitance,
                            occluders=occluders, method=method, resolution=resolution,
                            emitter_patch_size_m=emitter_patch_size_m, keep_matrix=keep_matrix,
-                           chunk=chunk)
+                           chunk=chunk, tolerance=tolerance, near_resolution=near_resolution,
+                           estimate_error=estimate_error, error_estimate=error_estimate)
     return run_steps(gen, progress)
