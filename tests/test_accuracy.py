@@ -91,3 +91,127 @@ def test_open_capped_and_closed_give_the_same_answers(method, res, monkeypatch):
     assert "closed by 72 non-emitting lid triangles" in lid.decisions["emitter_holes"]
     assert raw.decisions["emitter_holes"].startswith("left open")
     assert lid.decisions["emitter_closed"] is False
+
+
+# ---------------------------------------------------------------------------------------------
+# --tolerance: auto meets it, and its error estimate bounds the error
+
+from solver.lamps import ZOO  # noqa: E402
+from solver.solves.accuracy import choose_resolution, near_mask  # noqa: E402
+from solver.solves.direct import build_context  # noqa: E402
+
+
+def zoo_receivers(lamp):
+    """25 desk points 0.5 m below, 2 at 3 m (below and to the side), 3 near the lamp (1 cm beyond
+    its bounding sphere, facing its centre): receivers from 1 cm to 3 m."""
+    p, n = desk_grid_points(nx=5, ny=5)
+    far = np.array([[0.0, 0.0, -3.0], [2.0, 1.0, -2.0]])
+    c, r = build_context(lamp).offset, np.linalg.norm(lamp.vertices - build_context(lamp).offset, axis=1).max()
+    dirs = np.array([[1.0, 0, 0], [0, -0.6, -0.8], [-0.7, 0.7, 0.1]])
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    near = c + (r + 0.01) * dirs
+    pts = np.vstack([p, far, near])
+    nrm = np.vstack([n, -far / np.linalg.norm(far, axis=1)[:, None], -dirs])
+    return pts, nrm
+
+
+def reference(lamp, p, n):
+    """Converged reference: focused 256 far from the lamp, hemicube 512 near it; with its own change
+    from the next resolution down (focused 128, hemicube 256), which bounds its error (the error
+    falls as N^-1.5, so the reference's own error is about a third of that change)."""
+    ctx = build_context(lamp)
+    near = near_mask(ctx, p - ctx.offset)
+    runs = {}
+    for k, (fr, hr) in (("ref", (256, 512)), ("down", (128, 256))):
+        runs[k] = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="focused", resolution=fr,
+                                     near_resolution=hr).irradiance
+    change = np.sqrt(np.mean((runs["down"] / runs["ref"] - 1) ** 2))
+    return runs["ref"], change, near
+
+
+ZOO_DEFAULT = ["stick_3u_open", "spiral_2p5_side", "stick_2u_open_coarse"]  # the rest: bench/accuracy.py
+
+
+@pytest.mark.parametrize("name", ZOO_DEFAULT)
+def test_auto_meets_the_tolerance_with_an_honest_estimate(name):
+    """auto at tolerance 0.005 and 0.02 against the converged reference: the true RMS relative error
+    is within the tolerance (plus the reference's own change, which the test also bounds), and the
+    estimate is at least 0.8x the true error (the issue's >= 1x in 9 of 10 cases is counted over the
+    whole zoo in bench/accuracy.py; here every case must be within 0.8x..3x) and at most 3x it."""
+    lamp = ZOO[name]()
+    p, n = zoo_receivers(lamp)
+    ref, change, near = reference(lamp, p, n)
+    assert near.sum() == 3 and change < 0.002  # its own error, about change / 2.8, is < 0.1 % (tolerance 0.5 %)
+    for tol in (0.005, 0.02):
+        r = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=tol)
+        e = r.irradiance / ref - 1
+        true = float(np.sqrt(np.mean(e ** 2)))
+        est = r.error_estimate
+        assert true <= tol + change, (name, tol, true, r.resolution, r.decisions)
+        assert 0.8 * true <= est["rms"] <= 3 * true + change, (name, tol, true, est["rms"])
+        assert est["max"] >= est["rms"] and "pilot" in est["method"]
+        assert r.decisions["hemicube_receivers"] == 3 and r.decisions["tolerance"] == tol
+
+
+def test_a_looser_tolerance_is_cheaper_and_a_convex_lamp_is_exact():
+    lamp = ZOO["stick_3u_open"]()
+    p, n = zoo_receivers(lamp)
+    ctx = build_context(lamp)
+    loose = choose_resolution(ctx, p, n, 0.02)
+    tight = choose_resolution(ctx, p, n, 0.005)
+    assert loose[1] < tight[1] and loose[3]["hemicube_resolution"] <= tight[3]["hemicube_resolution"]
+    assert loose[2]["rms"] > tight[2]["rms"]
+    # a closed convex box: nothing can hide anything, analytic is exact and the estimate says so
+    v = np.array([[x, y, z] for x in (-.02, .02) for y in (-.02, .02) for z in (-.02, .02)])
+    t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    box = Mesh(v, t)
+    assert is_closed(box)
+    r = compute_irradiance(box, p[:5], n[:5], exitance_w_m2=1.0, tolerance=0.001)
+    assert r.method == "analytic" and r.error_estimate["rms"] == 0.0
+
+
+def test_resolution_by_hand_is_kept_and_estimated():
+    lamp = stick_lamp(3, capped=False, segments_per_leg=8, segments_per_bend=6, segments_around=12)
+    p, n = desk_grid_points(nx=3, ny=3)
+    r = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="focused", resolution=40)
+    assert r.resolution == 40 and r.error_estimate["rms"] is None
+    r = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="focused", resolution=40, estimate_error=True)
+    assert r.resolution == 40 and r.error_estimate["rms"] > 0
+    from solver.errors import SolverError
+    with pytest.raises(SolverError, match="tolerance"):
+        compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=0.9)
+
+
+def test_cli_tolerance_and_error_estimate(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    from solver.formats.meshio import write_obj
+    root = Path(__file__).resolve().parents[1]
+    write_obj(tmp_path / "lamp.obj", stick_lamp(2, capped=False, leg_circle_radius_m=0.011, segments_per_leg=6,
+                                                 segments_per_bend=4, segments_around=8))
+    (tmp_path / "pts.csv").write_text("x,y,z,nx,ny,nz\n0,0,-0.5,0,0,1\n0.2,0,-0.5,0,0,1\n")
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    base = [sys.executable, "-m", "solver", "irradiance", "--emitter", "lamp.obj", "--exitance-w-m2", "1",
+            "--receivers", "pts.csv", "--out", "r.csv", "--json", "s.json"]
+    proc = subprocess.run(base + ["--tolerance", "0.02"], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                          env=env)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / "s.json").read_text())
+    assert doc["error_estimate"]["rms"] <= 0.02 and doc["inputs"]["tolerance"] == 0.02
+    assert doc["workers"] == 1  # 2 receivers do not pay for a second process
+    assert doc["decisions"]["emitter_holes"].startswith("closed by")
+    for bad in ("0", "abc", "0.9"):
+        proc = subprocess.run(base[:-2] + ["--tolerance", bad], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=120, env=env)
+        assert proc.returncode == 2 and proc.stderr.startswith("error:") and "Traceback" not in proc.stderr
+    esc = subprocess.run([sys.executable, "-m", "solver", "escape", "--emitter", "lamp.obj", "--max-samples", "40",
+                          "--tolerance", "0.02", "--json", "e.json"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=120, env=env)
+    assert esc.returncode == 0, esc.stderr
+    edoc = json.loads((tmp_path / "e.json").read_text())
+    assert edoc["error_estimate"]["sampling_part"] > 0 and edoc["error_estimate"]["rms"] >= \
+        edoc["error_estimate"]["resolution_part"]

@@ -38,7 +38,7 @@ HEMICUBE_LADDER = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1
 # focused 48 gives 0.26 % RMS on the desk, hemicube 128 0.13 % in the near field, both falling
 # about as N^-1.5; aimed at 2/3 of the tolerance so that one pilot usually suffices).
 PRIOR = {"focused": (48, 0.0026), "hemicube": (128, 0.0013)}
-PILOT_MIN_TOP = {"focused": 16, "hemicube": 32}
+PILOT_MIN_TOP = {"focused": 24, "hemicube": 32}  # lower pilots are not yet in the N^-p regime
 PILOT_SAMPLES = 32  # receivers per group in the pilot (all of them when the group is smaller)
 # error at N = RICHARDSON_K x the RMS relative difference between N/2 and N. For E(N) = E + C N^-p
 # the Richardson step gives 1 / (2^p - 1) = 0.55 at p = 1.5 if the error were systematic, and
@@ -136,22 +136,28 @@ def _cheapest(fit: dict, view: str, tol: float, lowest: int = 0) -> int:
     return next((r for r in ladder if _extrapolate(fit, r)[0] <= tol), ladder[-1])
 
 
-def _refine(ctx, p, n, m, view, tol, fit1):
-    """A second pilot at the resolution the first points to; the order measured between the two
-    then interpolates (or extrapolates) to the cheapest resolution that meets tol."""
-    fit2 = _pilot(ctx, p, n, m, view, _cheapest(fit1, view, tol))
-    if fit1["rms"] > 0 and fit2["rms"] > 0:
-        order = np.log(fit1["rms"] / fit2["rms"]) / np.log(fit2["top"] / fit1["top"])
-        fit2["order"] = float(np.clip(order, *ORDER_RANGE))
-    if fit2["rms"] <= tol:  # somewhere between the two pilots, on the measured order
-        between = {**fit2, "top": fit2["top"]}
-        for r in (r for r in _ladder(view) if fit1["top"] < r <= fit2["top"]):
-            scale = (fit2["top"] / r) ** fit2.get("order", ORDER_DOWN)
-            if fit2["rms"] * scale <= tol:
-                between.update(rms=fit2["rms"] * scale, max=fit2["max"] * scale, top=r)
-                between.pop("order", None)
-                return between, r
-    return fit2, _cheapest(fit2, view, tol, fit2["top"])
+MAX_PILOTS = 3  # per group of receivers
+
+
+def _refine(ctx, p, n, m, view, tol, fit):
+    """Further pilots, each at the resolution the last points to (the order measured between the
+    last two), until one meets tol (at most MAX_PILOTS in all); then the cheapest resolution
+    between the last two pilots on their measured order. Returns (fit, resolution)."""
+    for _ in range(MAX_PILOTS - 1):
+        nxt = _pilot(ctx, p, n, m, view, _cheapest(fit, view, tol, fit["top"] + 1))
+        if fit["rms"] > 0 and nxt["rms"] > 0 and nxt["top"] > fit["top"]:
+            order = np.log(fit["rms"] / nxt["rms"]) / np.log(nxt["top"] / fit["top"])
+            nxt["order"] = float(np.clip(order, *ORDER_RANGE))
+        prev, fit = fit, nxt
+        if fit["rms"] <= tol:
+            for r in (r for r in _ladder(view) if prev["top"] < r < fit["top"]):
+                scale = (fit["top"] / r) ** fit.get("order", ORDER_DOWN)
+                if fit["rms"] * scale <= tol:
+                    between = {k: v for k, v in fit.items() if k != "order"}
+                    between.update(rms=fit["rms"] * scale, max=fit["max"] * scale, top=r)
+                    return between, r
+            return fit, fit["top"]
+    return fit, _cheapest(fit, view, tol, fit["top"])
 
 
 def _group_fits(ctx, p, n, m, groups: dict, tol=None) -> dict:
