@@ -38,7 +38,7 @@ HEMICUBE_LADDER = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1
 # focused 48 gives 0.26 % RMS on the desk, hemicube 128 0.13 % in the near field, both falling
 # about as N^-1.5; aimed at 2/3 of the tolerance so that one pilot usually suffices).
 PRIOR = {"focused": (48, 0.0026), "hemicube": (128, 0.0013)}
-PILOT_MIN_TOP = {"focused": 24, "hemicube": 32}  # lower pilots are not yet in the N^-p regime
+PILOT_MIN_TOP = {"focused": 24, "hemicube": 64}  # lower pilots are not yet in the N^-p regime
 PILOT_SAMPLES = 32  # receivers per group in the pilot (all of them when the group is smaller)
 # error at N = RICHARDSON_K x the RMS relative difference between N/2 and N. For E(N) = E + C N^-p
 # the Richardson step gives 1 / (2^p - 1) = 0.55 at p = 1.5 if the error were systematic, and
