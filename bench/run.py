@@ -58,6 +58,15 @@ from solver.solves import direct as irr  # noqa: E402
 from solver.solves.direct import build_context, compute_irradiance  # noqa: E402
 from solver.mesh import Mesh  # noqa: E402
 
+ZOO_SECTION = """## 7. The lamp zoo, the tolerance and its error estimate
+
+`bench/accuracy.py` (`.venv/bin/python bench/accuracy.py`) runs auto at --tolerance 0.005 and 0.02 on
+every lamp of `solver.lamps.ZOO` (2U/3U/4U sticks, spirals of 2 to 4 turns, closed and open, coarse
+and fine, upright and lying, a CAD millimetre soup), receivers from 1 cm to 3 m, against converged
+references, and writes `docs/benchmark_zoo.md`: auto's true error, its estimate, the resolutions
+chosen, ms per receiver on 1 and 2 processes; open against closed lamps; the closedness and
+convexity tests' time; the command line's fixed costs. The auto rows of the tables above time auto
+with its pilot (the tolerance's resolution choice) included."""
 TARGETS = {"desk": (0.005, 1.0), "near": (0.005, 10.0)}  # (RMS relative error, ms per receiver)
 REPEAT_UNDER_S = 2.0  # a timing is the best of 3 runs when one run takes less than this, else 1 run
 MEM_POINTS = 12  # tracemalloc peak measured on this many receivers (spread over the set)
@@ -1167,6 +1176,7 @@ def main(argv=None):
     png = os.path.join(out_dir, "benchmark.png")
     make_plot(png, data, command)
     rep.md += ["", f"Plot: `{os.path.relpath(png, ROOT)}` (regenerate: `{command}`).", ""]
+    rep.md += ["", ZOO_SECTION, ""]
     with open(os.path.join(out_dir, "benchmark.md"), "w") as f:
         f.write("\n".join(rep.md).strip() + "\n")
     with open(os.path.join(out_dir, "benchmark.json"), "w") as f:
