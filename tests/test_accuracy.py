@@ -215,3 +215,19 @@ def test_cli_tolerance_and_error_estimate(tmp_path):
     edoc = json.loads((tmp_path / "e.json").read_text())
     assert edoc["error_estimate"]["sampling_part"] > 0 and edoc["error_estimate"]["rms"] >= \
         edoc["error_estimate"]["resolution_part"]
+
+
+def test_hybrid_has_no_low_resolution_bias_on_the_3u_lamp():
+    """hybrid tests a triangle smaller than a pixel at the pixel its centroid falls in; comparing the
+    centroid's depth with the z-buffer's (a neighbour on the same tube, seen at a grazing angle across
+    a large pixel) hid such triangles and biased hybrid low: on this lamp and desk -3.2 % mean at 32,
+    -0.59 % at 64 (measured before the fix). Comparing the triangle's own plane at the pixel centre
+    removes it: the mean relative error against the converged focused 256 must be within 0.5 % at 32
+    (after the fix: +0.11 %, RMS 0.51 %) and 0.2 % at 64 (-0.004 %)."""
+    lamp = ZOO["stick_3u"]()
+    p, n = desk_grid_points(nx=4, ny=4)
+    ref = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="focused", resolution=256).irradiance
+    for res, bound in ((32, 0.005), (64, 0.002)):
+        e = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="hybrid", resolution=res).irradiance / ref - 1
+        assert abs(e.mean()) < bound, (res, e.mean())
+        assert np.sqrt(np.mean(e ** 2)) < 2 * bound + 0.002, res

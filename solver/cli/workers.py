@@ -14,9 +14,10 @@ from ..solves.direct import compute_irradiance
 from .common import jsonable
 
 _QUEUE = None
-# a worker process costs about 0.35 s to start (spawn, import numpy and the solver, receive the
-# lamp; measured on this 2-core machine, docs/benchmark.md "Fixed costs") and saves about half of
-# 1 to 2 ms per receiver: below this many receivers per extra worker it does not pay
+# a pool of 2 spawned workers costs 1.4 s more than 1 process on 8 receivers (import numpy and the
+# solver, receive the lamp; measured under a load average of 10 on this 2-core machine; about 0.5 s
+# quiet, docs/benchmark.md section 2) and a second worker saves half of 1 to 2 ms per receiver:
+# below this many receivers per worker it does not pay
 MIN_RECEIVERS_PER_WORKER = 400
 
 
