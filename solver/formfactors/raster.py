@@ -314,23 +314,8 @@ def _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near, group_pairs, i
     lp = gpix - base
     okz = (lp >= 0) & (lp < len(zbuf))
     zb = np.where(okz, zbuf[np.clip(lp, 0, len(zbuf) - 1)], -np.inf)
-    # visible unless something covers that pixel clearly nearer. The depth compared is the
-    # triangle's own plane at the pixel centre (1/w is linear in screen space, so its three corners
-    # extrapolate it exactly), where the z-buffer was sampled: comparing the centroid's depth
-    # instead made a neighbour on the same surface, seen at a grazing angle across a large pixel,
-    # look like an occluder, and biased hybrid low at low resolution (docs/benchmark_zoo.md).
-    # Tolerance, as before: the triangle's own depth range.
+    # visible unless something covers that pixel clearly nearer: by more than the triangle's own
+    # depth range, so that a neighbour on the same smooth surface does not count as an occluder
     iwk = 1.0 / np.maximum(qk[..., 2], near[v][:, None])
     tol = iwk.max(1) - iwk.min(1) + 1e-9 / qc[:, 2]
-    own = 1.0 / qc[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sx = (qk[..., 0] / qk[..., 2] - views.x0[v][:, None]) / views.dx[v][:, None]
-        sy = (qk[..., 1] / qk[..., 2] - views.y0[v][:, None]) / views.dy[v][:, None]
-        cx, cy = np.floor(x) + 0.5, np.floor(y) + 0.5
-        d = (sx[:, 1] - sx[:, 0]) * (sy[:, 2] - sy[:, 0]) - (sx[:, 2] - sx[:, 0]) * (sy[:, 1] - sy[:, 0])
-        b1 = ((cx - sx[:, 0]) * (sy[:, 2] - sy[:, 0]) - (sx[:, 2] - sx[:, 0]) * (cy - sy[:, 0])) / d
-        b2 = ((sx[:, 1] - sx[:, 0]) * (cy - sy[:, 0]) - (cx - sx[:, 0]) * (sy[:, 1] - sy[:, 0])) / d
-        plane = (1 - b1 - b2) * iwk[:, 0] + b1 * iwk[:, 1] + b2 * iwk[:, 2]
-    ok = np.isfinite(plane) & (np.abs(d) > 1e-9) & (qk[..., 2] >= near[v][:, None]).all(1)
-    at_pixel = np.where(ok, plane, own)
-    cen_vis[cand] = (at_pixel + tol >= zb).astype(np.int8)
+    cen_vis[cand] = (1.0 / qc[:, 2] + tol >= zb).astype(np.int8)

@@ -240,11 +240,16 @@ def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, t
                      near_resolution=None, estimate_error=False):
     """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto without a
     resolution, or focused / hemicube with a tolerance and no resolution: accuracy.choose_resolution
-    (default tolerance accuracy.DEFAULT_TOLERANCE for auto). Otherwise plan()'s fixed settings, with
+    (default tolerance accuracy.DEFAULT_TOLERANCE for auto without occluders). Otherwise plan()'s
+    fixed settings, with
     an estimate when estimate_error is True. The command line calls this once in the parent so
     that every worker process runs the same settings."""
     from . import accuracy
-    chooses = resolution is None and (method == "auto" or (tolerance is not None and method in ("focused", "hemicube")))
+    # with occluders and no tolerance asked for, auto keeps its fixed settings (focused 48, hemicube
+    # 96 near the lamp): a pilot would let an occluder that hides nothing change the resolution
+    chooses = resolution is None and (
+        (method == "auto" and (tolerance is not None or n_occluders == 0))
+        or (tolerance is not None and method in ("focused", "hemicube")))
     if chooses:
         tol = accuracy.DEFAULT_TOLERANCE if tolerance is None else tolerance
         method_used, res, est, decisions = accuracy.choose_resolution(
