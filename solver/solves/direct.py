@@ -99,7 +99,25 @@ def _welded(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return verts, inv.reshape(-1, 3)
 
 
+_HEAP_READY = False
+
+
+def _large_blocks_from_the_heap():
+    """Free one 24 MB block, once. glibc's malloc serves blocks above M_MMAP_THRESHOLD by mmap, each
+    page zeroed on first touch, and raises the threshold to the size of a freed mmapped block (up to
+    32 MB; mallopt(3), "dynamic mmap threshold"). The rasteriser's temporaries are 0.1 to 10 MB: with
+    the threshold left at its 128 kB start they cost 30 to 50 % more time (measured: the same
+    projected_form_factors call 17 ms against 11 ms on the spiral; the old convexity test freed such
+    a block by accident). Elsewhere this is a no-op."""
+    global _HEAP_READY
+    if not _HEAP_READY:
+        block = np.empty(3 << 20)  # 24 MB: glibc adjusts only for blocks up to 32 MB
+        del block
+        _HEAP_READY = True
+
+
 def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> SceneContext:
+    _large_blocks_from_the_heap()
     centre_w, radius = bounding_sphere(emitter.vertices)
     if emitter_patch_size_m is None:
         verts, tri = emitter.vertices - centre_w, emitter.triangles
