@@ -229,6 +229,6 @@ def test_hybrid_low_resolution_bias_on_the_3u_lamp_and_auto_avoids_it():
     ref = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="focused", resolution=256).irradiance
     e = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="hybrid", resolution=32).irradiance / ref - 1
     assert e.mean() < -0.01  # the bias the docs state (if this fails, the bias is gone: update them)
-    auto = compute_irradiance(lamp, p, n, exitance_w_m2=1.0)
+    auto = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=0.005)
     assert auto.method == "focused"
     assert np.sqrt(np.mean((auto.irradiance / ref - 1) ** 2)) < 0.005

@@ -112,12 +112,12 @@ def tolerance_arg(text: str) -> float:
     return value
 
 
-def add_tolerance(p, default=None):
+def add_tolerance(p, default=0.005):
     """--tolerance REL: the target relative RMS error (solves/accuracy.py). For the scene and
     photometry commands too: pass args.tolerance to direct.resolve_accuracy (or
     accuracy.choose_resolution) and put its error_estimate in the summary."""
     p.add_argument("--tolerance", type=tolerance_arg, default=default, metavar="REL",
-                   help="target relative RMS error of the results (default 0.005 = 0.5 %%): auto picks "
+                   help=f"target relative RMS error of the results (default {default:g}): auto picks "
                         "the method and resolution that meet it at the least cost; --resolution "
                         "overrides it")
 

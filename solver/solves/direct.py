@@ -30,7 +30,7 @@ PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall
 
 
 NOT_ESTIMATED = {"rms": None, "max": None,
-                 "method": "not estimated (resolution fixed by hand; pass estimate_error=True)"}
+                 "method": "not estimated (no tolerance given; pass tolerance= or estimate_error=True)"}
 
 
 @dataclass
@@ -256,20 +256,18 @@ def form_factor_chunk(ctx, p, n, method, res, counts, near_res=None):
 
 def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, tolerance=None,
                      near_resolution=None, estimate_error=False):
-    """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto without a
-    resolution, or focused / hemicube with a tolerance and no resolution: accuracy.choose_resolution
-    (default tolerance accuracy.DEFAULT_TOLERANCE for auto without occluders). Otherwise plan()'s
+    """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto, focused or
+    hemicube with a tolerance and no resolution: accuracy.choose_resolution. Otherwise plan()'s
     fixed settings, with
     an estimate when estimate_error is True. The command line calls this once in the parent so
     that every worker process runs the same settings."""
     from . import accuracy
-    # with occluders and no tolerance asked for, auto keeps its fixed settings (focused 48, hemicube
-    # 96 near the lamp): a pilot would let an occluder that hides nothing change the resolution
-    chooses = resolution is None and (
-        (method == "auto" and (tolerance is not None or n_occluders == 0))
-        or (tolerance is not None and method in ("focused", "hemicube")))
+    # without a tolerance the API keeps the fixed settings (auto: focused 48, hemicube 96 near the
+    # lamp), so that results do not move with the receivers sampled or an occluder that hides
+    # nothing; the command line passes --tolerance (default 0.005)
+    chooses = resolution is None and tolerance is not None and method in ("auto", "focused", "hemicube")
     if chooses:
-        tol = accuracy.DEFAULT_TOLERANCE if tolerance is None else tolerance
+        tol = tolerance
         method_used, res, est, decisions = accuracy.choose_resolution(
             ctx, points, normals, tol, n_occluders=n_occluders, exitance=m, method=method)
         if method_used in ("hemicube", "paper") and res % 2:
@@ -383,12 +381,12 @@ def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=N
     spread uniformly over the emitter's area. Methods: see METHODS and views.py. Raises SolverError
     for bad input and Cancelled when progress(done, total) returns False.
 
-    Accuracy (solves/accuracy.py): method 'auto' without a resolution picks the method and the
-    resolutions (focused far from the lamp, hemicube near it: near_resolution) that meet
-    `tolerance`, the target relative RMS error (default 0.005), at the least cost, and reports
-    result.error_estimate {rms, max, method}; so do 'focused' and 'hemicube' given a tolerance and
-    no resolution. A resolution given by hand is used as is; estimate_error=True (or a tolerance)
-    then estimates its error the same way.
+    Accuracy (solves/accuracy.py): with a `tolerance` (the target relative RMS error, e.g. 0.005;
+    the command line's default) and no resolution, 'auto' picks the method and the resolutions
+    (focused far from the lamp, hemicube near it: near_resolution) that meet it at the least cost
+    and reports result.error_estimate {rms, max, method}; so do 'focused' and 'hemicube'. Without
+    a tolerance the fixed settings of plan() are used (auto: focused 48); estimate_error=True then
+    estimates their error the same way.
     """
     gen = irradiance_steps(emitter, points, normals, flux_lm=flux_lm, flux_w=flux_w,
                            exitance_w_m2=exitance_w_m2, patch_exitance=patch_exitance,

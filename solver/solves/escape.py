@@ -60,7 +60,7 @@ def _resolution_error(ctx, pts_local, nrm, areas, res):
 
 def _escape_accuracy(emitter, pts, nrm, areas, method, resolution, tolerance, patch_size_m):
     """(resolution, error estimate of the resolution part, decisions) for the hemicube."""
-    from .accuracy import DEFAULT_TOLERANCE, HEMICUBE_LADDER, ORDER_DOWN, ORDER_UP, check_tolerance
+    from .accuracy import HEMICUBE_LADDER, ORDER_DOWN, ORDER_UP, check_tolerance
     from .direct import build_context
     decisions = {}
     if method != "hemicube":
@@ -73,7 +73,10 @@ def _escape_accuracy(emitter, pts, nrm, areas, method, resolution, tolerance, pa
         if tolerance is not None:
             check_tolerance(tolerance)
         return resolution, _resolution_error(ctx, p_loc, nrm[sel], areas[sel], resolution), decisions
-    tol = check_tolerance(DEFAULT_TOLERANCE if tolerance is None else tolerance)
+    if tolerance is None:  # the API's fixed default (the command line passes --tolerance)
+        res = 128
+        return res, _resolution_error(ctx, p_loc, nrm[sel], areas[sel], res), decisions
+    tol = check_tolerance(tolerance)
     top = 64 if tol >= 0.002 else 128
     e_top = _resolution_error(ctx, p_loc, nrm[sel], areas[sel], top)
     ladder = [r for r in HEMICUBE_LADDER if r >= 16]
@@ -149,8 +152,9 @@ def compute_escape(emitter: Mesh, *, method="hemicube", resolution=None, patch_s
     (a fixed seed, so runs repeat) instead of one receiver per patch; standard_error then
     says how far the estimate may be from the all-patch value.
 
-    hemicube without a resolution picks the resolution whose error on the escape fraction meets
-    `tolerance` (relative, default 0.005; 70 % of it, leaving room for the sampling error);
+    hemicube with a `tolerance` and no resolution picks the resolution whose error on the escape
+    fraction meets it (relative; 70 % of it, leaving room for the sampling error; without a
+    tolerance: 128, the old default);
     error_estimate gives the resolution and sampling parts and their sum in quadrature.
     """
     return run_steps(escape_steps(emitter, method=method, resolution=resolution,
