@@ -116,6 +116,15 @@ def scenes(draw, max_triangles=4, receivers=4):
     edges = np.stack([np.linalg.norm(c[:, (j + 1) % 3] - c[:, j], axis=1) for j in range(3)], 1)
     # well-shaped enough that the test is about the invariant, not about sliver handling
     assume((np.linalg.norm(cr, axis=1) > 0.05 * edges.max(1) ** 2).all() and edges.min() > 0.05)
+    # no two triangles in one plane: coplanar overlapping triangles (such as one triangle and its
+    # reverse-wound copy, a sheet of zero thickness) tie in the depth test, and which of them wins a
+    # pixel is decided by the last bit of the depth, which moves with a translation or with how
+    # numpy's SIMD loops meet the arrays' alignment (seen: 6e-4 against 0 for the same receiver
+    # depending on which tests ran before). That is not the invariant under test.
+    un = cr / np.linalg.norm(cr, axis=1)[:, None]
+    for i in range(k):
+        for j in range(i + 1, k):
+            assume(not (abs(un[i] @ un[j]) > 1 - 1e-9 and abs(un[i] @ (c[j] - c[i, 0]).T).max() < 1e-9))
     pts = np.array([draw(directions()) * draw(st.floats(1.6, 3.0)) for _ in range(receivers)])
     nrm = np.array([draw(directions()) for _ in range(receivers)])
     return v, np.arange(3 * k).reshape(k, 3), pts + GENERIC_SHIFT, nrm

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..formfactors.analytic import point_triangle_form_factors
 from ..errors import Cancelled, SolverError
-from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, orientation, triangle_geometry
+from ..mesh import (Mesh, bounding_sphere, cap_holes, edge_topology, make_patches, orientation,
+                    triangle_geometry)
 from ..formfactors.views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
@@ -24,7 +25,12 @@ DEFAULT_RESOLUTION = {"hemicube": 128, "paper": 128, "focused": 48, "hybrid": 64
 # within FOCUS_MIN_DISTANCE sphere radii of the lamp (measured on the spiral's near field: hemicube
 # 128 gives 0.11 % RMS, 256 gives 0.03 %)
 FALLBACK_FACTOR = 2
+CAP_HOLES = True  # close an open emitter's holes with non-emitting lids (mesh.cap_holes); False only to measure it
 PAIR_BUDGET = 50_000  # (receiver, triangle) pairs per chunk: larger chunks fall out of the CPU caches (measured: 2.2 ms per receiver at 4-8 receivers of 8k triangles, 4.6 ms at 16 or more)
+
+
+NOT_ESTIMATED = {"rms": None, "max": None,
+                 "method": "not estimated (no tolerance given; pass tolerance= or estimate_error=True)"}
 
 
 @dataclass
@@ -41,6 +47,8 @@ class IrradianceResult:
     decisions: dict = field(default_factory=dict)   # what auto chose and why, culling counts
     seconds: float = 0.0
     matrix: np.ndarray | None = None  # (R, P) form factors, only with keep_matrix=True
+    # {rms, max (relative), method (how it was obtained)}: accuracy.py; rms None when not estimated
+    error_estimate: dict = field(default_factory=lambda: dict(NOT_ESTIMATED))
 
 
 @dataclass
@@ -59,17 +67,25 @@ class SceneContext:
     n_emit: int
     all_planes: np.ndarray  # (T_all, 4) unit normal and offset n . corner0 of every triangle
     all_spheres: np.ndarray  # (T_all, 4) centroid and circumradius-bound of every triangle
-    closed: bool
+    closed: bool  # back faces can be culled: the emitter is closed, or closed by non-emitting lids
     convex: bool  # flat, or closed and convex: it cannot shadow itself
     centre: np.ndarray
     radius: float
     near: float
+    watertight: bool = True  # the emitter mesh itself is closed
+    n_lids: int = 0  # non-emitting lid triangles on the emitter's holes, after the emitter's
+    lid_note: str = ""  # why an open emitter got no lids
 
 
 def _is_convex(corners: np.ndarray, normals: np.ndarray, vertices: np.ndarray, tol: float) -> bool:
     """True when every vertex lies on or behind every triangle's plane (a closed convex surface
-    cannot hide any part of itself from an outside point)."""
+    cannot hide any part of itself from an outside point). 64 planes spread over the mesh first:
+    a lamp that can shadow itself has vertices in front of nearly every plane, so it is rejected
+    in a fraction of the full test's time."""
     off = np.einsum("ti,ti->t", normals, corners[:, 0])
+    few = np.linspace(0, len(normals) - 1, min(64, len(normals))).astype(np.int64)
+    if (vertices @ normals[few].T - off[few] > tol).any():
+        return False
     step = max(1, 2_000_000 // max(len(vertices), 1))
     for s in range(0, len(normals), step):
         if (vertices @ normals[s:s + step].T - off[s:s + step] > tol).any():
@@ -83,7 +99,25 @@ def _welded(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return verts, inv.reshape(-1, 3)
 
 
+_HEAP_READY = False
+
+
+def _large_blocks_from_the_heap():
+    """Free one 24 MB block, once. glibc's malloc serves blocks above M_MMAP_THRESHOLD by mmap, each
+    page zeroed on first touch, and raises the threshold to the size of a freed mmapped block (up to
+    32 MB; mallopt(3), "dynamic mmap threshold"). The rasteriser's temporaries are 0.1 to 10 MB: with
+    the threshold left at its 128 kB start they cost 30 to 50 % more time (measured: the same
+    projected_form_factors call 17 ms against 11 ms on the spiral; the old convexity test freed such
+    a block by accident). Elsewhere this is a no-op."""
+    global _HEAP_READY
+    if not _HEAP_READY:
+        block = np.empty(3 << 20)  # 24 MB: glibc adjusts only for blocks up to 32 MB
+        del block
+        _HEAP_READY = True
+
+
 def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> SceneContext:
+    _large_blocks_from_the_heap()
     centre_w, radius = bounding_sphere(emitter.vertices)
     if emitter_patch_size_m is None:
         verts, tri = emitter.vertices - centre_w, emitter.triangles
@@ -91,8 +125,18 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         verts, tri = _welded(make_patches(emitter, emitter_patch_size_m).corners - centre_w)
     corners = verts[tri]
     _, normals, areas = triangle_geometry(corners)
+    top = edge_topology(Mesh(verts, tri))
+    watertight = top.manifold and bool((top.twin >= 0).all())
+    lids, lid_note = None, ""
+    if not watertight:
+        lids, lid_note = cap_holes(Mesh(verts, tri, None, emitter.name), topology=top) if CAP_HOLES \
+            else (None, "lids switched off")
     all_v, all_t = [verts], [tri]
     nv = len(verts)
+    if lids is not None:  # non-emitting occluders right after the emitter (cap_holes says why safe)
+        all_v.append(lids.vertices)
+        all_t.append(lids.triangles + nv)
+        nv += len(lids.vertices)
     for o in occluders:
         all_v.append(o.vertices - centre_w)
         all_t.append(o.triangles + nv)
@@ -100,11 +144,11 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
     all_corners = np.concatenate(all_v)[np.concatenate(all_t)]
     cen, nrm_all, _ = triangle_geometry(all_corners)
     rad = np.sqrt(((all_corners - cen[:, None, :]) ** 2).sum(-1).max(1))
-    closed = is_closed(emitter)
+    closed = watertight or lids is not None
     # no part can hide another from any outside point: a closed convex surface, or a flat one
     flat = bool((normals @ normals[0] > 1 - 1e-12).all()) and bool(
         (np.abs((verts - corners[0, 0]) @ normals[0]) <= 1e-9 * radius).all())
-    convex = flat or (closed and _is_convex(corners, normals, verts, 1e-9 * radius))
+    convex = flat or (watertight and _is_convex(corners, normals, verts, 1e-9 * radius))
     return SceneContext(
         offset=centre_w, emit_corners=corners, emit_normals=normals, emit_areas=areas,
         emit_offset=np.einsum("ti,ti->t", normals, corners[:, 0]),
@@ -112,7 +156,8 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         n_emit=len(corners), closed=closed, convex=convex, centre=np.zeros(3), radius=radius,
         near=1e-6 * radius,
         all_planes=np.column_stack([nrm_all, np.einsum("ti,ti->t", nrm_all, all_corners[:, 0])]),
-        all_spheres=np.column_stack([cen, rad]))
+        all_spheres=np.column_stack([cen, rad]), watertight=watertight,
+        n_lids=0 if lids is None else len(lids.triangles), lid_note=lid_note)
 
 
 def _check_receivers(points, normals):
@@ -189,8 +234,9 @@ def fallback_resolution(res: int) -> int:
     return min(RESOLUTION_RANGE[1], FALLBACK_FACTOR * res)
 
 
-def form_factor_chunk(ctx, p, n, method, res, counts):
-    """(Rc, P) form factors for one chunk of receivers (local coordinates)."""
+def form_factor_chunk(ctx, p, n, method, res, counts, near_res=None):
+    """(Rc, P) form factors for one chunk of receivers (local coordinates); focused and hybrid use a
+    hemicube of near_res (default fallback_resolution(res)) for receivers near the lamp."""
     if method == "analytic":
         return point_triangle_form_factors(p, n, ctx.emit_corners, ctx.emit_normals)
     if method in ("hemicube", "paper"):
@@ -198,7 +244,7 @@ def form_factor_chunk(ctx, p, n, method, res, counts):
         return projected_form_factors(p, n, ctx, method, res, "hemicube")
     far = np.linalg.norm(p - ctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * ctx.radius
     out = np.zeros((len(p), ctx.n_emit))
-    hres = fallback_resolution(res)
+    hres = near_res or fallback_resolution(res)
     if far.any():
         out[far] = projected_form_factors(p[far], n[far], ctx, method, res, "focused")
     if (~far).any():
@@ -208,22 +254,65 @@ def form_factor_chunk(ctx, p, n, method, res, counts):
     return out
 
 
+def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, tolerance=None,
+                     near_resolution=None, estimate_error=False):
+    """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto, focused or
+    hemicube with a tolerance and no resolution: accuracy.choose_resolution. Otherwise plan()'s
+    fixed settings, with
+    an estimate when estimate_error is True. The command line calls this once in the parent so
+    that every worker process runs the same settings."""
+    from . import accuracy
+    # without a tolerance the API keeps the fixed settings (auto: focused 48, hemicube 96 near the
+    # lamp), so that results do not move with the receivers sampled or an occluder that hides
+    # nothing; the command line passes --tolerance (default 0.005)
+    chooses = resolution is None and tolerance is not None and method in ("auto", "focused", "hemicube")
+    if chooses:
+        tol = tolerance
+        method_used, res, est, decisions = accuracy.choose_resolution(
+            ctx, points, normals, tol, n_occluders=n_occluders, exitance=m, method=method)
+        if method_used in ("hemicube", "paper") and res % 2:
+            res += 1
+        return method_used, res, decisions.get("hemicube_resolution"), est, decisions
+    if tolerance is not None:
+        accuracy.check_tolerance(tolerance)
+    method_used, res, decisions = plan(ctx, n_occluders, method, resolution)
+    near_res = near_resolution if method_used in ("focused", "hybrid") else None
+    est = dict(NOT_ESTIMATED)
+    if estimate_error or tolerance is not None:
+        est = accuracy.estimate_error(ctx, points, normals, method_used, res, near_res,
+                                      n_occluders=n_occluders, exitance=m)
+        if tolerance is not None and est["rms"] is not None and est["rms"] > tolerance:
+            decisions["tolerance_not_met"] = (f"estimated RMS {est['rms']:.3g} > tolerance {tolerance:g} "
+                                              f"at the resolution given by hand")
+    return method_used, res, near_res, est, decisions
+
+
 def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                      patch_exitance=None, occluders=(), method="auto", resolution=None,
-                     emitter_patch_size_m=None, keep_matrix=False, chunk=None):
+                     emitter_patch_size_m=None, keep_matrix=False, chunk=None, tolerance=None,
+                     near_resolution=None, estimate_error=False, error_estimate=None):
     """Generator form of compute_irradiance: yields (done, total) after each chunk of receivers and
-    returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it)."""
+    returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it).
+    error_estimate: a dict to report as is instead of estimating (the command line's workers run
+    settings resolved once by resolve_accuracy)."""
     t0 = time.perf_counter()
     if not isinstance(emitter, Mesh):
         raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
     res = _check_method(method, resolution)
     p, n = _check_receivers(points, normals)
     ctx = build_context(emitter, occluders, emitter_patch_size_m)
-    if ctx.closed and orientation(emitter) == "inward":
+    if ctx.watertight and orientation(emitter) == "inward":
         raise SolverError(f"{emitter.name}: the emitter's normals point inward (it would emit into "
                           "itself); flip its faces")
     m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
-    method_used, res, decisions = plan(ctx, len(occluders), method, res)
+    if near_resolution is not None:
+        near_resolution = _check_method(method, near_resolution)
+    if error_estimate is not None:
+        method_used, res, decisions = plan(ctx, len(occluders), method, res)
+        near_res, est = near_resolution, dict(error_estimate)
+    else:
+        method_used, res, near_res, est, decisions = resolve_accuracy(
+            ctx, p, n, len(occluders), method, res, m, tolerance, near_resolution, estimate_error)
     p = p - ctx.offset
     total = len(p)
     views_per = 5 if method_used in ("hemicube", "paper") else 1
@@ -234,7 +323,7 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     matrix = np.empty((total, ctx.n_emit)) if keep_matrix else None
     counts = {"focused": 0, "hemicube": 0, "clamped": 0}
     for s in range(0, total, size):
-        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts)
+        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts, near_res)
         # a point sees at most its whole hemisphere: hybrid (analytic factors times visibility)
         # can exceed 1 only for a receiver within rounding of a surface; scale it back and say so.
         # (analytic ignores occlusion by definition and may exceed 1 inside a self-shadowing lamp.)
@@ -253,16 +342,20 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
         decisions["focused_receivers"] = counts["focused"]
         decisions["hemicube_receivers"] = counts["hemicube"]
         if counts["hemicube"]:
-            decisions["hemicube_resolution"] = fallback_resolution(res)
+            decisions["hemicube_resolution"] = near_res or fallback_resolution(res)
     if counts["clamped"]:
         decisions["clamped_receivers"] = counts["clamped"]  # form factor sum > 1 scaled back to 1
-    decisions["emitter_closed"] = ctx.closed
+    decisions["emitter_closed"] = ctx.watertight
+    if not ctx.watertight:
+        decisions["emitter_holes"] = (
+            f"closed by {ctx.n_lids} non-emitting lid triangles: back faces culled as for a closed lamp"
+            if ctx.n_lids else f"left open ({ctx.lid_note}): back faces rasterised as blockers")
     decisions["emitter_convex"] = ctx.convex
     return IrradianceResult(
         irradiance=e, unit=unit, form_factor=ffsum, patch_irradiance_sum=patch_sum, exitance=m,
         emitter_area_m2=float(ctx.emit_areas.sum()), emitter_triangles=len(emitter.triangles),
         method=method_used, resolution=res, decisions=decisions,
-        seconds=time.perf_counter() - t0, matrix=matrix)
+        seconds=time.perf_counter() - t0, matrix=matrix, error_estimate=est)
 
 
 def run_steps(gen, progress=None):
@@ -279,17 +372,26 @@ def run_steps(gen, progress=None):
 
 def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                        patch_exitance=None, occluders=(), method="auto", resolution=None,
-                       emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None):
+                       emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None,
+                       tolerance=None, near_resolution=None, estimate_error=False, error_estimate=None):
     """Irradiance E_j = sum_i M_i F(j -> i) at receiver points (R, 3) with unit normals (R, 3).
 
     Exactly one of: flux_lm (results in lux), flux_w (W/m2), exitance_w_m2 (uniform exitance,
     W/m2; with 1 the result is the form factor), patch_exitance (per emitter patch, W/m2). Flux is
     spread uniformly over the emitter's area. Methods: see METHODS and views.py. Raises SolverError
     for bad input and Cancelled when progress(done, total) returns False.
+
+    Accuracy (solves/accuracy.py): with a `tolerance` (the target relative RMS error, e.g. 0.005;
+    the command line's default) and no resolution, 'auto' picks the method and the resolutions
+    (focused far from the lamp, hemicube near it: near_resolution) that meet it at the least cost
+    and reports result.error_estimate {rms, max, method}; so do 'focused' and 'hemicube'. Without
+    a tolerance the fixed settings of plan() are used (auto: focused 48); estimate_error=True then
+    estimates their error the same way.
     """
     gen = irradiance_steps(emitter, points, normals, flux_lm=flux_lm, flux_w=flux_w,
                            exitance_w_m2=exitance_w_m2, patch_exitance=patch_exitance,
                            occluders=occluders, method=method, resolution=resolution,
                            emitter_patch_size_m=emitter_patch_size_m, keep_matrix=keep_matrix,
-                           chunk=chunk)
+                           chunk=chunk, tolerance=tolerance, near_resolution=near_resolution,
+                           estimate_error=estimate_error, error_estimate=error_estimate)
     return run_steps(gen, progress)
