@@ -24,7 +24,7 @@ import numpy as np
 from .. import solver
 from ..solver.solves.escape import escape_steps
 from ..solver.formats.lightmap import bake_lightmap, coverage
-from ..solver.mesh import DEGENERATE_REL, Mesh, triangle_geometry
+from ..solver.mesh import Mesh
 from ..solver.stats import summary
 from . import results, scene_io
 from .colour import scale_range
@@ -36,66 +36,88 @@ ESCAPE_SHARE = 0.2     # of the progress bar for the escape efficiency, when it 
 
 
 @dataclass
-class ReceiverInput:
+class EmitterInput:
     name: str
-    patches: solver.Patches        # world space, metres; values are computed at their centroids
-    on_own_mesh: bool              # the patches are the mesh's own faces: results go on obj.data
-    topology: tuple                # (vertices, polygons, loops) the results are indexed by
-    patch_polygon: np.ndarray      # (P,) the evaluated mesh's polygon each patch lies in
-    patch_vertices: np.ndarray     # (P, 3) evaluated vertex indices of the parent triangle
-    local_from_world: np.ndarray   # (4, 4) world metres -> the receiver's local Blender units
-    file_stem: str = ""
+    mesh: Mesh
+    flux: dict                     # {"flux_lm": F} or {"flux_w": F}
+    reflectance: float
+    patch_size_m: float | None
 
 
 @dataclass
 class Inputs:
-    emitter_name: str
-    emitter: Mesh
-    flux: dict                     # {"flux_lm": F} or {"flux_w": F}
+    emitters: list                 # EmitterInput, by name
     unit: str                      # "LUX" or "W_M2"
     occluders: list
     occluder_names: list
-    receivers: list
+    occluder_reflectances: list
+    receivers: list                # scene_io.ReceiverInput
+    grids: list                    # scene_io.GridInput
+    scene_solve: bool              # several emitters, grids or interreflections: solver.scene_steps
+    interreflections: bool
     method: str
     resolution: int | None
-    emitter_patch_size_m: float | None
-    escape_resolution: int | None  # None: no escape efficiency
+    tolerance: float
+    escape_resolution: int | None  # None: no escape efficiency (direct solve only)
     escape_samples: int            # receivers spread over the lamp for it; 0: one per patch
     colour: dict                   # scale_mode, scale_min, scale_max, scale_type, colour_map
     out_dir: str | None            # None: write no files
     lightmap_size: int
     warnings: list = field(default_factory=list)
 
+    # the first (in a direct solve: the only) emitter, as the files and summaries name it
+    @property
+    def emitter_name(self) -> str:
+        return ", ".join(e.name for e in self.emitters)
+
+    @property
+    def emitter(self) -> Mesh:
+        return self.emitters[0].mesh
+
+    @property
+    def flux(self) -> dict:
+        return self.emitters[0].flux
+
 
 @dataclass
 class ReceiverOutcome:
-    values: np.ndarray             # (P,) at the patch centroids, in the unit
+    values: np.ndarray             # (P,) total at the patch centroids, in the unit
     stats: dict                    # min, mean, max, u0 (area-weighted)
     lightmap: np.ndarray | None    # (H, W) float32, row 0 at the top; None without a UV map
     covered: np.ndarray | None     # (H, W) bool: texels inside a patch (the rest is padding)
+    direct: np.ndarray = None      # (P,) direct part (= values in a direct solve)
+    indirect: np.ndarray = None    # (P,) interreflected part (zeros in a direct solve)
 
 
 @dataclass
 class Outcome:
-    irradiance: solver.IrradianceResult
+    irradiance: object             # solver.IrradianceResult (direct solve) or None
     receivers: list
     escape: object                 # solver.EscapeResult or None
     scale: tuple                   # (low, high) of the colour scale
     seconds: float
+    method: str = ""
+    resolution: int | None = None
+    decisions: dict = field(default_factory=dict)
+    error_estimate: dict = field(default_factory=dict)
+    scene: object = None           # solver.SceneResult (scene solve) or None
+    object_names: dict = field(default_factory=dict)  # the solver's object names -> Blender's
+    grids: list = field(default_factory=list)   # ReceiverOutcome per grid (no lightmap)
 
 
 # --- gather ----------------------------------------------------------------------------------
 
-def role_objects(scene):
-    """(emitters, receivers, occluders): the scene's objects by role. Result copies are outputs
-    and never take part."""
-    by_role = {"EMITTER": [], "RECEIVER": [], "OCCLUDER": []}
+def role_objects(scene, with_grids=False):
+    """(emitters, receivers, occluders[, grids]): the scene's objects by role. Result copies are
+    outputs and never take part."""
+    by_role = {"EMITTER": [], "RECEIVER": [], "OCCLUDER": [], "GRID": []}
     for ob in scene.objects:
         hx = ob.hemilux
         if hx.result_of is None and hx.role in by_role:
             by_role[hx.role].append(ob)
     key = lambda ob: ob.name  # noqa: E731  (stable order: CSV files and tests rely on it)
-    return tuple(sorted(by_role[r], key=key) for r in ("EMITTER", "RECEIVER", "OCCLUDER"))
+    roles = ("EMITTER", "RECEIVER", "OCCLUDER", "GRID") if with_grids else ("EMITTER", "RECEIVER", "OCCLUDER")
+    return tuple(sorted(by_role[r], key=key) for r in roles)
 
 
 def output_dir(scene) -> str:
@@ -107,45 +129,12 @@ def output_dir(scene) -> str:
     return os.path.normpath(bpy.path.abspath(path))
 
 
-def _usable(corners: np.ndarray) -> np.ndarray:
-    """Triangles with a finite, non-zero area (the solver's own criterion, see solver/mesh.py)."""
-    _, _, area = triangle_geometry(corners)
-    longest2 = np.max([((corners[:, (k + 1) % 3] - corners[:, k]) ** 2).sum(-1) for k in range(3)], 0)
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(corners).all((1, 2)) & (2 * area > DEGENERATE_REL * longest2)
-
-
-def _receiver_input(ob, depsgraph, m_per_unit) -> ReceiverInput:
-    g = scene_io.read_geometry(ob, depsgraph, m_per_unit)
-    keep = _usable(g.vertices[g.triangles])
-    if not keep.any():
-        raise solver.SolverError(f"{ob.name}: no face with a non-zero area")
-    uv = g.uv[keep] if g.uv is not None else None
-    mesh = Mesh(g.vertices, g.triangles[keep], uv, ob.name)
-    size = ob.hemilux.patch_size * m_per_unit
-    patches = solver.make_patches(mesh, size if size > 0 else None)
-    tri = np.nonzero(keep)[0][patches.parent]          # evaluated loop triangle of each patch
-    on_own = (ob.type == "MESH" and g.triangles_only and bool(keep.all())
-              and len(patches) == len(g.triangles)
-              and g.topology == scene_io.mesh_topology(ob.data))
-    return ReceiverInput(ob.name, patches, on_own, g.topology, g.tri_polygon[tri], g.triangles[tri],
-                         g.local_from_world)
-
-
-def _solid(ob, depsgraph, m_per_unit, warnings) -> Mesh:
-    g = scene_io.read_geometry(ob, depsgraph, m_per_unit)
-    mesh, report = solver.mesh_from_arrays(g.vertices, g.triangles, name=ob.name)
-    if report.changed:
-        warnings.append(f"{ob.name}: {report}")
-    return mesh
-
-
 def _file_stems(names) -> list:
     stems, seen = [], set()
     for name in names:
         stem = bpy.path.clean_name(name) or "receiver"
         base, k = stem, 1
-        while stem.lower() in seen:
+        while stem.lower() in seen or stem.lower() == "summary":
             k += 1
             stem = f"{base}_{k}"
         seen.add(stem.lower())
@@ -153,60 +142,93 @@ def _file_stems(names) -> list:
     return stems
 
 
+def _emitter_input(ob, depsgraph, m, unit, warnings) -> EmitterInput:
+    hx = ob.hemilux
+    if hx.flux <= 0:
+        raise solver.SolverError(f"{ob.name}: the lamp's flux must be positive")
+    if (hx.flux_unit == "LM") != (unit == "LUX"):
+        want, have = ("lumens", "watts") if unit == "LUX" else ("watts", "lumens")
+        raise solver.SolverError(
+            f"{ob.name}: the flux is in {have} but the unit asks for {want} (there is no fixed "
+            f"conversion between lm and W): change the flux unit or the result unit")
+    mesh = scene_io.solid(ob, depsgraph, m, warnings)
+    if solver.orientation(mesh) == "inward":
+        warnings.append(f"{ob.name}: its normals point inward, so it emits into itself; "
+                        f"recalculate them outside (Edit Mode, Mesh > Normals)")
+    return EmitterInput(ob.name, mesh, {"flux_lm" if hx.flux_unit == "LM" else "flux_w": float(hx.flux)},
+                        scene_io.reflectance_of(ob),
+                        hx.emitter_patch_size * m if hx.emitter_patch_size > 0 else None)
+
+
 def gather(context) -> Inputs:
     """Read and check everything the computation needs; raises SolverError with a message fit
     for the user. Changes nothing."""
     scene = context.scene
     s = scene.hemilux
-    emitters, receivers, occluders = role_objects(scene)
+    emitters, receivers, occluders, grids = role_objects(scene, with_grids=True)
     if not emitters:
         raise solver.SolverError("no object has the role Emitter: select the receivers, then the "
                                  "lamp last, and use Set Roles from Selection")
-    if len(emitters) > 1:
-        raise solver.SolverError(f"{len(emitters)} objects have the role Emitter "
-                                 f"({', '.join(o.name for o in emitters)}): keep one")
-    if not receivers:
-        raise solver.SolverError("no object has the role Receiver")
-    for ob in (*emitters, *receivers, *occluders):
+    if not receivers and not grids:
+        raise solver.SolverError("no object has the role Receiver (or Grid)")
+    for ob in (*emitters, *receivers, *occluders, *grids):
         if ob.mode != "OBJECT":
             raise solver.SolverError(f"{ob.name} is in {ob.mode.replace('_', ' ').title()} Mode: "
                                      f"return to Object Mode first")
-    lamp = emitters[0]
-    hx = lamp.hemilux
-    if hx.flux <= 0:
-        raise solver.SolverError(f"{lamp.name}: the lamp's flux must be positive")
-    if (hx.flux_unit == "LM") != (s.unit == "LUX"):
-        want, have = ("lumens", "watts") if s.unit == "LUX" else ("watts", "lumens")
-        raise solver.SolverError(
-            f"{lamp.name}: the flux is in {have} but the unit asks for {want} (there is no fixed "
-            f"conversion between lm and W): change the flux unit or the result unit")
-
     if s.scale_mode == "FIXED":  # check now rather than after the computation
         scale_range((), "FIXED", s.scale_min, s.scale_max, s.scale_type)
 
     depsgraph = context.evaluated_depsgraph_get()
     m = scene_io.metres_per_unit(scene)
     warnings = []
-    emitter = _solid(lamp, depsgraph, m, warnings)
-    if solver.orientation(emitter) == "inward":
-        warnings.append(f"{lamp.name}: its normals point inward, so it emits into itself; "
-                        f"recalculate them outside (Edit Mode, Mesh > Normals)")
-    occ = [_solid(ob, depsgraph, m, warnings) for ob in occluders]
-    recs = [_receiver_input(ob, depsgraph, m) for ob in receivers]
-    for rec, stem in zip(recs, _file_stems([r.name for r in recs])):
-        rec.file_stem = stem
+    ems = [_emitter_input(ob, depsgraph, m, s.unit, warnings) for ob in emitters]
+    occ = [scene_io.solid(ob, depsgraph, m, warnings) for ob in occluders]
+    recs = [scene_io.receiver_input(ob, depsgraph, m) for ob in receivers]
+    grd = [scene_io.grid_input(ob, depsgraph, m) for ob in grids]
+    if s.interreflections:  # say where a reflectance is only a stand-in
+        for ob in (*emitters, *receivers, *occluders):
+            scene_io.reflectance_of(ob, warnings)
+    for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
+        item.file_stem = stem
+    scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections)
     return Inputs(
-        emitter_name=lamp.name, emitter=emitter,
-        flux={"flux_lm" if hx.flux_unit == "LM" else "flux_w": float(hx.flux)},
-        unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders], receivers=recs,
-        method=s.method, resolution=s.resolution or None,
-        emitter_patch_size_m=hx.emitter_patch_size * m if hx.emitter_patch_size > 0 else None,
-        escape_resolution=s.escape_resolution if s.compute_escape else None,
+        emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
+        occluder_reflectances=[scene_io.reflectance_of(o) for o in occluders],
+        receivers=recs, grids=grd, scene_solve=scene_solve, interreflections=bool(s.interreflections),
+        method=s.method, resolution=s.resolution or None, tolerance=float(s.tolerance),
+        escape_resolution=s.escape_resolution if s.compute_escape and not scene_solve else None,
         escape_samples=s.escape_samples,
         colour={k: getattr(s, k) for k in ("scale_mode", "scale_min", "scale_max", "scale_type",
                                            "colour_map")},
         out_dir=output_dir(scene) if s.write_files else None,
         lightmap_size=s.lightmap_size, warnings=warnings)
+
+
+def solver_scene(inp: Inputs):
+    """The solver's Scene for these inputs (objects named by their file stems, which the solver's
+    name rule accepts), and the names in the order of scene.objects."""
+    objs, names = [], []
+    stems = _file_stems([e.name for e in inp.emitters] + [r.name for r in inp.receivers]
+                        + inp.occluder_names + [g.name for g in inp.grids])
+    it = iter(stems)
+    for e in inp.emitters:
+        objs.append(solver.SceneObject(next(it), e.mesh, "emitter", **e.flux, reflectance=e.reflectance,
+                                       patch_size_m=e.patch_size_m))
+        names.append(e.name)
+    for r in inp.receivers:
+        objs.append(solver.SceneObject(next(it), r.mesh, "receiver", reflectance=r.reflectance,
+                                       patch_size_m=r.patch_size_m))
+        names.append(r.name)
+    for mesh, name, rho in zip(inp.occluders, inp.occluder_names, inp.occluder_reflectances):
+        objs.append(solver.SceneObject(next(it), mesh, "occluder", reflectance=rho))
+        names.append(name)
+    grids = [solver.Grid(next(it), g.points, g.normals) for g in inp.grids]
+    return solver.Scene(objs, grids), names
+
+
+def solve_settings(inp: Inputs):
+    return solver.SolveSettings(method=inp.method, resolution=inp.resolution,
+                                indirect=inp.interreflections)
 
 
 # --- solve -----------------------------------------------------------------------------------
@@ -221,43 +243,101 @@ def _stepped(steps, start: float, span: float, what: str):
         yield start + span * done / total, f"{what}: {done} of {total}"
 
 
-def solve(inp: Inputs):
-    """Generator: yields (fraction done, status text); returns the Outcome. numpy only."""
-    t0 = time.perf_counter()
-    points = np.concatenate([r.patches.centroids for r in inp.receivers])
-    normals = np.concatenate([r.patches.normals for r in inp.receivers])
-    share = SOLVE_SHARE - (ESCAPE_SHARE if inp.escape_resolution else 0.0)
-    yield 0.0, f"Illuminance at {len(points)} points"
-    irr = yield from _stepped(solver.irradiance_steps(
-        inp.emitter, points, normals, **inp.flux, occluders=inp.occluders, method=inp.method,
-        resolution=inp.resolution, emitter_patch_size_m=inp.emitter_patch_size_m),
-        0.0, share, "Illuminance, points")
-    escape = None
-    if inp.escape_resolution:
-        yield share, "Escape efficiency of the lamp"
-        escape = yield from _stepped(escape_steps(
-            inp.emitter, method="hemicube", resolution=inp.escape_resolution,
-            patch_size_m=inp.emitter_patch_size_m, max_samples=inp.escape_samples or None),
-            share, ESCAPE_SHARE, "Escape efficiency, samples")
-        share += ESCAPE_SHARE
+# the progress bar's share of each stage of a scene solve (solver/solves/radiosity.py)
+SCENE_STAGES = {"direct": (0.0, 0.45), "lamp balance": (0.45, 0.1), "form factors": (0.55, 0.2),
+                "iteration": (0.75, 0.12), "final gather": (0.87, 0.1)}
 
-    outs, start = [], 0
-    for k, rec in enumerate(inp.receivers):
-        yield share + (1 - share) * k / len(inp.receivers), f"Lightmap of {rec.name}"
+
+def _scene_stepped(steps):
+    """Re-yield scene_steps' (stage, done, total) as (fraction, status); return its result."""
+    while True:
+        try:
+            stage, done, total = next(steps)
+        except StopIteration as stop:
+            return stop.value
+        start, span = SCENE_STAGES["iteration" if stage.startswith("iteration") else stage] \
+            if (stage.startswith("iteration") or stage in SCENE_STAGES) else (0.0, 0.0)
+        if stage.startswith("iteration"):
+            text = f"Interreflections: iteration {done} (at most {total})"
+        else:
+            text = f"{stage.capitalize()}: {done} of {total}"
+        yield start + span * min(done / max(total, 1), 1.0), text
+
+
+def _outcomes(inp, items, parts, share):
+    """ReceiverOutcome per receiver from (total, direct, indirect) per receiver, with lightmaps."""
+    outs = []
+    for k, (rec, (values, direct, indirect)) in enumerate(zip(items, parts)):
+        yield share + (1 - share) * k / max(len(items), 1), f"Lightmap of {rec.name}"
         p = rec.patches
-        values = irr.irradiance[start:start + len(p)]
-        start += len(p)
         lightmap = covered = None
         if p.uv is not None and inp.out_dir is not None:
             size = inp.lightmap_size
             lightmap = bake_lightmap(p.uv, values, size, size)
             covered = coverage(p.uv, size, size) >= 0
-        outs.append(ReceiverOutcome(values, summary(values, p.areas), lightmap, covered))
+        outs.append(ReceiverOutcome(values, summary(values, p.areas), lightmap, covered, direct, indirect))
+    return outs
 
+
+def _solve_direct(inp: Inputs):
+    points = np.concatenate([r.patches.centroids for r in inp.receivers])
+    normals = np.concatenate([r.patches.normals for r in inp.receivers])
+    share = SOLVE_SHARE - (ESCAPE_SHARE if inp.escape_resolution else 0.0)
+    e = inp.emitters[0]
+    # the tolerance steers auto (and focused / hemicube without a resolution); a resolution set
+    # by hand is used as is, without the pilot an estimate would cost
+    tol = inp.tolerance if inp.resolution is None and inp.method in ("auto", "focused", "hemicube") else None
+    yield 0.0, f"Illuminance at {len(points)} points"
+    irr = yield from _stepped(solver.irradiance_steps(
+        e.mesh, points, normals, **e.flux, occluders=inp.occluders, method=inp.method,
+        resolution=inp.resolution, emitter_patch_size_m=e.patch_size_m, tolerance=tol),
+        0.0, share, "Illuminance, points")
+    escape = None
+    if inp.escape_resolution:
+        yield share, "Escape efficiency of the lamp"
+        escape = yield from _stepped(escape_steps(
+            e.mesh, method="hemicube", resolution=inp.escape_resolution,
+            patch_size_m=e.patch_size_m, max_samples=inp.escape_samples or None),
+            share, ESCAPE_SHARE, "Escape efficiency, samples")
+        share += ESCAPE_SHARE
+    parts, start = [], 0
+    for rec in inp.receivers:
+        v = irr.irradiance[start:start + len(rec.patches)]
+        start += len(rec.patches)
+        parts.append((v, v, np.zeros_like(v)))
+    outs = yield from _outcomes(inp, inp.receivers, parts, share)
+    return dict(irradiance=irr, receivers=outs, escape=escape, method=irr.method,
+                resolution=irr.resolution, decisions=dict(irr.decisions),
+                error_estimate=dict(irr.error_estimate), all_values=irr.irradiance)
+
+
+def _solve_scene(inp: Inputs):
+    scene, names = solver_scene(inp)
+    yield 0.0, f"Scene: {len(scene.objects)} objects, {len(scene.grids)} grid(s)"
+    res = yield from _scene_stepped(solver.scene_steps(scene, solve_settings(inp)))
+    parts = [(r.e, r.e_direct, r.e_indirect) for r in res.receivers]
+    outs = yield from _outcomes(inp, inp.receivers, parts, SOLVE_SHARE)
+    grids = [ReceiverOutcome(g.e, dict(g.stats), None, None, g.e_direct, g.e_indirect) for g in res.grids]
+    methods = sorted({d.get("method", "") for d in res.decisions.get("emitters", {}).values()})
+    method = "+".join(m for m in methods if m) or inp.method
+    if inp.interreflections:
+        method += " + radiosity"
+    values = np.concatenate([o.values for o in outs + grids])
+    return dict(scene=res, receivers=outs, grids=grids, method=method, resolution=inp.resolution,
+                object_names={o.name: n for o, n in zip(scene.objects, names)},
+                decisions=dict(res.decisions), all_values=values)
+
+
+def solve(inp: Inputs):
+    """Generator: yields (fraction done, status text); returns the Outcome. numpy only."""
+    t0 = time.perf_counter()
+    parts = yield from (_solve_scene(inp) if inp.scene_solve else _solve_direct(inp))
     c = inp.colour
-    scale = scale_range(irr.irradiance, c["scale_mode"], c["scale_min"], c["scale_max"], c["scale_type"])
+    scale = scale_range(parts.pop("all_values"), c["scale_mode"], c["scale_min"], c["scale_max"],
+                        c["scale_type"])
     yield 1.0, "Writing results"
-    return Outcome(irr, outs, escape, scale, time.perf_counter() - t0)
+    return Outcome(irradiance=parts.pop("irradiance", None), escape=parts.pop("escape", None),
+                   scale=scale, seconds=time.perf_counter() - t0, **parts)
 
 
 class Job:
@@ -300,10 +380,19 @@ def compute(context) -> tuple[Inputs, Outcome]:
 def summary_text(inp: Inputs, out: Outcome) -> str:
     unit = "lux" if inp.unit == "LUX" else "W/m2"
     text = (f"{len(inp.receivers)} receiver(s), {sum(len(r.values) for r in out.receivers)} points, "
-            f"{out.irradiance.method}, {out.seconds:.1f} s; mean "
-            + ", ".join(f"{r.name} {o.stats['mean']:.4g} {unit}" for r, o in zip(inp.receivers, out.receivers)))
+            f"{out.method}, {out.seconds:.1f} s; mean "
+            + ", ".join(f"{r.name} {o.stats['mean']:.4g} {unit}"
+                        for r, o in zip(inp.receivers + inp.grids, out.receivers + out.grids)))
     if out.escape is not None:
         text += f"; escape efficiency {out.escape.escape_fraction:.1%}"
+    if out.scene is not None:
+        sc = out.scene
+        text += (f"; emitted {sc.emitted_flux:.4g} {sc.flux_unit}, escaped {sc.escaped_flux:.4g}, "
+                 f"{sc.iterations} iteration(s)")
+        if results.shows_lor(sc):
+            text += f"; light output ratio {sc.light_output_ratio:.1%}"
+    if out.error_estimate.get("rms") is not None:
+        text += f"; estimated error {out.error_estimate['rms']:.2%} RMS"
     return text
 
 
@@ -461,6 +550,118 @@ class HEMILUX_OT_cancel(bpy.types.Operator):
         return {"FINISHED"}
 
 
+# --- photometry ------------------------------------------------------------------------------
+
+def photometry_emitter(context):
+    """The emitter to export: the active object when it is one, else the only emitter."""
+    ob = context.active_object
+    if ob is not None and ob.hemilux.role == "EMITTER" and ob.hemilux.result_of is None:
+        return ob
+    emitters = role_objects(context.scene)[0]
+    if len(emitters) != 1:
+        raise solver.SolverError("Export Photometry: make the emitter to export the active object"
+                                 if emitters else "no object has the role Emitter")
+    return emitters[0]
+
+
+def photometry_argv(context, out_dir: str, warnings: list):
+    """Write the emitter and the occluders around it as OBJ (world coordinates, metres) into
+    out_dir, and return the `python -m solver photometry` arguments for them, so that the files
+    are exactly the command's. Type C in world axes: gamma 0 = -Z, C0 = +X, C90 = +Y."""
+    from ..solver.formats.meshio import write_obj
+    scene = context.scene
+    s = scene.hemilux
+    lamp = photometry_emitter(context)
+    occluders = role_objects(scene)[2]
+    depsgraph = context.evaluated_depsgraph_get()
+    m = scene_io.metres_per_unit(scene)
+    meshes = [scene_io.solid(ob, depsgraph, m, warnings) for ob in (lamp, *occluders)]
+    hx = lamp.hemilux
+    if hx.flux <= 0:
+        raise solver.SolverError(f"{lamp.name}: the lamp's flux must be positive")
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as ex:
+        raise solver.SolverError(f"cannot create the output folder {out_dir}: {ex.strerror}") from None
+    stems = _file_stems([ob.name for ob in (lamp, *occluders)])
+    paths = [os.path.join(out_dir, st + ".obj") for st in stems]
+    for path, mesh in zip(paths, meshes):
+        write_obj(path, mesh, decimals=9)
+    base = os.path.join(out_dir, stems[0])
+    argv = ["photometry", "--emitter", paths[0],
+            "--flux-lm" if hx.flux_unit == "LM" else "--flux-w", repr(float(hx.flux)),
+            "--c-step", repr(float(s.photometry_c_step)), "--gamma-step", repr(float(s.photometry_gamma_step)),
+            "--no-distance", "--quiet", "--ies", base + ".ies", "--ldt", base + ".ldt", "--json", base + ".json"]
+    for path in paths[1:]:
+        argv += ["--occluder", path]
+    try:
+        import matplotlib  # noqa: F401  (the polar plot; not bundled with Blender)
+        argv += ["--png", base + ".png"]
+    except ImportError:
+        warnings.append("no polar plot PNG: the matplotlib package is not installed in Blender's Python")
+    return lamp, argv
+
+
+def export_photometry(context) -> tuple:
+    """Run the photometry command on the emitter (and occluders); store its summary in the scene.
+    Returns (summary dict, files written, warnings)."""
+    import json
+
+    from ..solver.cli import photometry as command
+    from ..solver.cli.common import Console, Parser
+    warnings = []
+    out_dir = output_dir(context.scene)
+    lamp, argv = photometry_argv(context, out_dir, warnings)
+    parser = Parser(prog="python -m solver")
+    command.add_parser(parser.add_subparsers(dest="command"))
+    try:
+        args = parser.parse_args(argv)
+    except Exception as ex:  # noqa: BLE001  (UsageError: a setting the command refuses)
+        raise solver.SolverError(f"photometry: {ex}") from None
+    command.run(args, Console(True))
+    with open(args.json, encoding="utf-8") as f:
+        doc = json.load(f)
+    p = context.scene.hemilux.photometry
+    p.valid, p.emitter = True, lamp.name
+    p.efficiency, p.max_intensity = float(doc["efficiency"]), float(doc["max_intensity_cd"])
+    p.intensity_unit = "cd" if lamp.hemilux.flux_unit == "LM" else "W/sr"
+    p.beam_angle = -1.0 if doc.get("beam_angle_deg") is None else float(doc["beam_angle_deg"])
+    files = [f for f in (args.ies, args.ldt, args.png, args.json) if f]
+    p.files = ";".join(files)
+    return doc, files, warnings
+
+
+class HEMILUX_OT_export_photometry(bpy.types.Operator):
+    """Write the emitter's intensity distribution (with the occluders around it) as IES, LDT, a
+    polar plot PNG and JSON into the output folder (Type C in world axes: gamma 0 = -Z, C0 = +X)"""
+
+    bl_idname = "hemilux.export_photometry"
+    bl_label = "Export Photometry"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if context.window_manager.hemilux.running:
+            cls.poll_message_set("A computation is running")
+            return False
+        return context.scene is not None
+
+    def execute(self, context):
+        try:
+            doc, files, warnings = export_photometry(context)
+        except Exception as ex:  # noqa: BLE001
+            _report_error(self, ex)
+            return {"CANCELLED"}
+        for w in warnings:
+            self.report({"WARNING"}, w)
+        beam = doc.get("beam_angle_deg")
+        self.report({"INFO"}, f"Photometry: efficiency {doc['efficiency']:.1%}, maximum "
+                              f"{doc['max_intensity_cd']:.4g}, beam angle "
+                              f"{'undefined' if beam is None else f'{beam:.1f} deg'}; "
+                              f"{len(files)} files in {os.path.dirname(files[0])}")
+        return {"FINISHED"}
+
+
 class HEMILUX_OT_recolour(bpy.types.Operator):
     """Colour the last results again with the current colour scale and colour map"""
 
@@ -505,8 +706,8 @@ def _reset_runtime(*_args):
         wm.hemilux.running = False
 
 
-CLASSES = (HEMILUX_OT_set_roles, HEMILUX_OT_compute, HEMILUX_OT_cancel, HEMILUX_OT_recolour,
-           HEMILUX_OT_show_colours)
+CLASSES = (HEMILUX_OT_set_roles, HEMILUX_OT_compute, HEMILUX_OT_cancel, HEMILUX_OT_export_photometry,
+           HEMILUX_OT_recolour, HEMILUX_OT_show_colours)
 
 
 def register():

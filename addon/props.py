@@ -17,8 +17,11 @@ ROLES = [
     ("NONE", "None", "Not part of the computation"),
     ("EMITTER", "Emitter", "The lamp: its surface emits the flux, and it shadows itself"),
     ("RECEIVER", "Receiver", "Illuminance is computed on this surface, on the side its normals face"),
-    ("OCCLUDER", "Occluder", "Casts shadows (a housing, a shade) but gets no result"),
+    ("OCCLUDER", "Occluder", "Casts shadows (a housing, a shade) and reflects, but gets no result"),
+    ("GRID", "Grid", "Measurement points at its vertices (normals from its faces, else its local +Z): "
+                     "measured, never blocking"),
 ]
+SCENE_ROLES = {"EMITTER": "emitter", "RECEIVER": "receiver", "OCCLUDER": "occluder"}
 
 _METHOD_TEXT = {
     "auto": ("Automatic", "Let the solver choose from the lamp's shape and the distances"),
@@ -36,6 +39,9 @@ UNITS = [("LUX", "lux", "Illuminance in lux; lamp flux in lumens"),
          ("W_M2", "W/m\u00b2", "Irradiance in W/m\u00b2; lamp flux in watts")]
 UNIT_TEXT = {"LUX": "lux", "W_M2": "W/m2"}            # as the solver and the files spell them
 ATTRIBUTE = {"LUX": "illuminance_lux", "W_M2": "irradiance_w_m2"}
+# the direct and indirect parts: <base>_direct_<unit>, <base>_indirect_<unit>
+PART_ATTRIBUTES = {"LUX": ("illuminance_direct_lux", "illuminance_indirect_lux"),
+                   "W_M2": ("irradiance_direct_w_m2", "irradiance_indirect_w_m2")}
 _BLEND_RELATIVE = compat.BLEND_RELATIVE_PATH  # "//" paths: an option 4.2 does not know
 
 
@@ -54,6 +60,14 @@ class HemiluxObjectProps(bpy.types.PropertyGroup):
         name="Lamp patch size", subtype="DISTANCE", unit="LENGTH", default=0.0, min=0.0, soft_max=1.0,
         description="Lamp: cut its triangles into patches no longer than this; 0 uses its own "
                     "triangles")
+    reflectance_source: EnumProperty(
+        name="Reflectance", default="MATERIAL",
+        items=[("MATERIAL", "From Material", "The linear luminance of the material's base colour "
+                                             "(Principled or Diffuse BSDF; 0.8 without a material)"),
+               ("CUSTOM", "Custom", "The value set here")])
+    reflectance: FloatProperty(name="Reflectance value", default=0.5, min=0.0, max=0.99,
+                               subtype="FACTOR", description="Diffuse reflectance (used with "
+                                                             "Interreflections)")
     result_of: PointerProperty(name="Result of", type=bpy.types.Object,
                                description="On a result copy made by hemilux: the receiver it shows")
 
@@ -75,8 +89,37 @@ class HemiluxReceiverResult(bpy.types.PropertyGroup):
     files: StringProperty(description="Files written, separated by ';'")
 
 
+class HemiluxFluxRow(bpy.types.PropertyGroup):
+    # `name`: the object; flux absorbed by it
+    flux: FloatProperty()
+
+
+class HemiluxPhotometry(bpy.types.PropertyGroup):
+    valid: BoolProperty(default=False)
+    emitter: StringProperty()
+    efficiency: FloatProperty(description="Flux out / flux emitted")
+    max_intensity: FloatProperty(description="cd (W/sr with a flux in watts)")
+    intensity_unit: StringProperty()
+    beam_angle: FloatProperty(default=-1.0, description="Degrees, C0-C180 plane; -1: undefined")
+    files: StringProperty(description="Files written, separated by ';'")
+
+
 class HemiluxResults(bpy.types.PropertyGroup):
     valid: BoolProperty(default=False)
+    scene_solve: BoolProperty(default=False, description="Solved as a scene (several emitters, "
+                                                         "grids or interreflections)")
+    flux_unit: StringProperty()
+    emitted_flux: FloatProperty()
+    escaped_flux: FloatProperty()
+    residual_flux: FloatProperty()
+    balance_error: FloatProperty()
+    iterations: IntProperty()
+    converged: BoolProperty()
+    light_output_ratio: FloatProperty(default=-1.0, description="-1 when there is no luminaire")
+    absorbed: CollectionProperty(type=HemiluxFluxRow)
+    error_rms: FloatProperty(default=-1.0, description="Estimated relative RMS error; -1: not estimated")
+    error_max: FloatProperty(default=-1.0)
+    error_method: StringProperty()
     unit: StringProperty()
     attribute: StringProperty()
     method: StringProperty()
@@ -125,7 +168,21 @@ class HemiluxSceneProps(bpy.types.PropertyGroup):
                     "the file is unsaved)")
     lightmap_size: IntProperty(name="Lightmap size", default=256, min=16, max=8192,
                                description="Width and height of the EXR lightmaps, in pixels")
+    interreflections: BoolProperty(
+        name="Interreflections", default=False,
+        description="Light reflected between the surfaces (radiosity, reflectances from the "
+                    "objects); off: direct light only")
+    tolerance: FloatProperty(
+        name="Tolerance", default=0.005, min=1e-4, max=0.5, precision=4, step=0.1,
+        description="Target relative RMS error of the direct light: Automatic picks the method "
+                    "and resolution that meet it (a resolution set by hand is used as is)")
+    photometry_c_step: FloatProperty(name="C step", default=5.0, min=0.5, max=90.0,
+                                     description="Photometry: C angle step in degrees (divides 360)")
+    photometry_gamma_step: FloatProperty(name="Gamma step", default=2.5, min=0.5, max=90.0,
+                                         description="Photometry: gamma angle step in degrees "
+                                                     "(divides 180)")
     results: PointerProperty(type=HemiluxResults)
+    photometry: PointerProperty(type=HemiluxPhotometry)
 
 
 class HemiluxRuntime(bpy.types.PropertyGroup):
@@ -135,7 +192,8 @@ class HemiluxRuntime(bpy.types.PropertyGroup):
     status: StringProperty()
 
 
-CLASSES = (HemiluxObjectProps, HemiluxLegendRow, HemiluxReceiverResult, HemiluxResults,
+CLASSES = (HemiluxObjectProps, HemiluxLegendRow, HemiluxReceiverResult, HemiluxFluxRow,
+           HemiluxPhotometry, HemiluxResults,
            HemiluxSceneProps, HemiluxRuntime)
 
 

@@ -26,13 +26,15 @@ from mathutils import Matrix
 
 from .. import solver
 from ..solver.formats.exr import write_exr
+from ..solver.cli.scene import result_rows
 from ..solver.formats.meshio import atomic_write, write_result_csv, write_text_atomic
 from . import colour, scene_io
-from .props import ATTRIBUTE, UNIT_TEXT
+from .props import ATTRIBUTE, PART_ATTRIBUTES, UNIT_TEXT
 
 COPY_SUFFIX = "_hemilux"
 COLOUR_ATTRIBUTE = "hemilux_colour"
-RESULT_ATTRIBUTES = (*ATTRIBUTE.values(), *(a + "_face" for a in ATTRIBUTE.values()), COLOUR_ATTRIBUTE)
+_ALL = (*ATTRIBUTE.values(), *(a for parts in PART_ATTRIBUTES.values() for a in parts))
+RESULT_ATTRIBUTES = (*_ALL, *(a + "_face" for a in _ALL), COLOUR_ATTRIBUTE)
 SUMMARY_FILE = "hemilux_summary.json"
 
 
@@ -40,9 +42,9 @@ SUMMARY_FILE = "hemilux_summary.json"
 
 def exr_header(inp, out, k: int) -> dict:
     """The EXR header attributes of receiver k (strings, ints and floats)."""
-    irr, st = out.irradiance, out.receivers[k].stats
-    head = {"hemilux:unit": UNIT_TEXT[inp.unit], "hemilux:method": irr.method,
-            "hemilux:resolution": int(irr.resolution or 0), "hemilux:receiver": inp.receivers[k].name,
+    st = out.receivers[k].stats
+    head = {"hemilux:unit": UNIT_TEXT[inp.unit], "hemilux:method": out.method,
+            "hemilux:resolution": int(out.resolution or 0), "hemilux:receiver": inp.receivers[k].name,
             "hemilux:emitter": inp.emitter_name,
             "hemilux:patches": len(inp.receivers[k].patches)}
     head.update({f"hemilux:{key}": float(st[key]) for key in ("min", "mean", "max", "u0")})
@@ -53,7 +55,7 @@ def write_files(inp, out) -> list:
     """Write the CSV, EXR and PNG of every receiver and the JSON summary; returns the paths
     written per receiver. Each file is written atomically (complete or not at all)."""
     if inp.out_dir is None:
-        return [[] for _ in inp.receivers]
+        return [[] for _ in inp.receivers + inp.grids]
     try:
         os.makedirs(inp.out_dir, exist_ok=True)
     except OSError as ex:
@@ -64,7 +66,10 @@ def write_files(inp, out) -> list:
     for k, (rec, ro) in enumerate(zip(inp.receivers, out.receivers)):
         base = os.path.join(inp.out_dir, rec.file_stem)
         files = [base + ".csv"]
-        write_result_csv(files[0], rec.patches.centroids, rec.patches.normals, ro.values)
+        if out.scene is not None:  # with E_direct and E_indirect, as the scene command writes
+            write_text_atomic(files[0], result_rows(out.scene.receivers[k]))
+        else:
+            write_result_csv(files[0], rec.patches.centroids, rec.patches.normals, ro.values)
         if ro.lightmap is not None:
             files += [base + ".exr", base + ".png"]
             write_exr(files[1], ro.lightmap, exr_header(inp, out, k))
@@ -74,24 +79,68 @@ def write_files(inp, out) -> list:
             with atomic_write(files[2]) as tmp:
                 colour.write_png(tmp, rgb)
         written.append(files)
+    for k, g in enumerate(inp.grids):
+        path = os.path.join(inp.out_dir, g.file_stem + ".csv")
+        write_text_atomic(path, result_rows(out.scene.grids[k]))
+        written.append([path])
     write_text_atomic(os.path.join(inp.out_dir, SUMMARY_FILE), json.dumps(summary_dict(inp, out), indent=2))
     return written
 
 
 def summary_dict(inp, out) -> dict:
-    irr = out.irradiance
-    return {
-        "unit": UNIT_TEXT[inp.unit], "method": irr.method, "resolution": irr.resolution,
-        "decisions": {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
-                      for k, v in irr.decisions.items()},
-        "emitter": inp.emitter_name, **inp.flux, "emitter_area_m2": irr.emitter_area_m2,
-        "occluders": inp.occluder_names,
+    irr, sc = out.irradiance, out.scene
+    doc = {
+        "unit": UNIT_TEXT[inp.unit], "method": out.method, "resolution": out.resolution,
+        "decisions": _plain(out.decisions),
+        "emitters": [{"name": e.name, **e.flux, "reflectance": e.reflectance} for e in inp.emitters],
+        "emitter": inp.emitter_name, **(inp.flux if len(inp.emitters) == 1 else {}),
+        "emitter_area_m2": None if irr is None else irr.emitter_area_m2,
+        "occluders": inp.occluder_names, "interreflections": inp.interreflections,
+        "tolerance": inp.tolerance, "error_estimate": _plain(out.error_estimate),
         "escape_fraction": None if out.escape is None else float(out.escape.escape_fraction),
         "seconds": round(out.seconds, 3),
         "receivers": [{"name": r.name, "file": r.file_stem, "patches": len(r.patches),
-                       "on_own_mesh": r.on_own_mesh, **{k: float(v) for k, v in o.stats.items()}}
+                       "on_own_mesh": r.on_own_mesh, "reflectance": r.reflectance,
+                       **{k: float(v) for k, v in o.stats.items()}}
                       for r, o in zip(inp.receivers, out.receivers)],
+        "grids": [{"name": g.name, "file": g.file_stem, "points": len(g.points),
+                   **{k: float(v) for k, v in o.stats.items()}} for g, o in zip(inp.grids, out.grids)],
     }
+    if sc is not None:
+        names = out.object_names
+        doc["energy_balance"] = {
+            "flux_unit": sc.flux_unit, "emitted_flux": sc.emitted_flux,
+            "absorbed_flux": {names.get(k, k): v for k, v in sc.absorbed_flux.items()},
+            "escaped_flux": sc.escaped_flux, "residual_flux": sc.residual_flux,
+            "balance_error": sc.balance_error, "iterations": sc.iterations, "converged": sc.converged,
+            "light_output_ratio": sc.light_output_ratio, "escaped_over_emitted": sc.escaped_over_emitted}
+    return doc
+
+
+def _plain(d) -> dict:
+    """A dict fit for JSON: numbers, strings and booleans as they are, nested dicts kept."""
+    out = {}
+    for k, v in (d or {}).items():
+        if isinstance(v, dict):
+            out[str(k)] = _plain(v)
+        elif isinstance(v, (list, tuple)):
+            out[str(k)] = [x if isinstance(x, (int, float, str, bool)) else str(x) for x in v]
+        elif v is None or isinstance(v, (int, float, str, bool)):
+            out[str(k)] = v
+        elif isinstance(v, (np.integer, np.floating)):
+            out[str(k)] = v.item()
+        else:
+            out[str(k)] = str(v)
+    return out
+
+
+LOR_MIN_ESCAPED = 0.01  # the light output ratio is shown when this share of the flux leaves the scene
+
+
+def shows_lor(sc) -> bool:
+    """A luminaire (or an open scene): enough light escapes for a light output ratio to mean
+    something; in a closed room it is ~0 and not shown."""
+    return sc.escaped_over_emitted >= LOR_MIN_ESCAPED
 
 
 # --- attributes ------------------------------------------------------------------------------
@@ -107,15 +156,25 @@ def _set_attribute(mesh, name, domain, values) -> None:
     a.data.foreach_set("value", np.asarray(values, np.float32))
 
 
-def _set_results(mesh, attr, point, face, scale_args) -> None:
-    """The raw values per point and per face, and the false colour of the point values."""
-    _set_attribute(mesh, attr, "POINT", point)
-    _set_attribute(mesh, attr + "_face", "FACE", face)
+def _set_results(mesh, fields: dict, scale_args) -> None:
+    """fields: attribute name -> (per point, per face); the first is the total, whose point
+    values get the false colour."""
+    for name, (point, face) in fields.items():
+        _set_attribute(mesh, name, "POINT", point)
+        if face is not None:  # grids: values at the vertices only
+            _set_attribute(mesh, name + "_face", "FACE", face)
+    point = next(iter(fields.values()))[0]
     ca = mesh.color_attributes.new(COLOUR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
     ca.data.foreach_set("color", false_colour_rgba(point, *scale_args))
     mesh.color_attributes.active_color = ca
     mesh.color_attributes.render_color_index = mesh.color_attributes.active_color_index
     mesh.update()
+
+
+def _parts(unit, ro) -> dict:
+    """attribute name -> patch values: total, direct, indirect."""
+    direct, indirect = PART_ATTRIBUTES[unit]
+    return {ATTRIBUTE[unit]: ro.values, direct: ro.direct, indirect: ro.indirect}
 
 
 def remove_result_attributes(mesh) -> None:
@@ -135,14 +194,17 @@ def point_values_own_mesh(rec, values) -> np.ndarray:
     return np.divide(num, den, out=np.zeros(n), where=den > 0)
 
 
-def _write_own_mesh(mesh, rec, values, attr, scale_args) -> None:
+def _write_own_mesh(mesh, rec, ro, unit, scale_args) -> None:
     remove_result_attributes(mesh)
-    face = np.zeros(rec.topology[1])
-    face[rec.patch_polygon] = values
-    _set_results(mesh, attr, point_values_own_mesh(rec, values), face, scale_args)
+    fields = {}
+    for name, values in _parts(unit, ro).items():
+        face = np.zeros(rec.topology[1])
+        face[rec.patch_polygon] = values
+        fields[name] = (point_values_own_mesh(rec, values), face)
+    _set_results(mesh, fields, scale_args)
 
 
-def _patch_mesh(name, rec, values, attr, scale_args):
+def _patch_mesh(name, rec, ro, unit, scale_args):
     """A new mesh with one face per patch (three vertices of its own), in the receiver's local
     coordinates, with the patches' UVs and the result attributes."""
     p = rec.patches
@@ -162,7 +224,7 @@ def _patch_mesh(name, rec, values, attr, scale_args):
     if p.uv is not None:
         uv = mesh.uv_layers.new(name="UVMap")
         uv.data.foreach_set("uv", p.uv[:, order].reshape(-1).astype(np.float32))
-    _set_results(mesh, attr, np.repeat(values, 3), values, scale_args)
+    _set_results(mesh, {n: (np.repeat(v, 3), v) for n, v in _parts(unit, ro).items()}, scale_args)
     return mesh
 
 
@@ -178,9 +240,9 @@ def _remove_object(ob) -> None:
         bpy.data.meshes.remove(mesh)
 
 
-def _write_copy(context, receiver, rec, values, attr, scale_args):
+def _write_copy(context, receiver, rec, ro, unit, scale_args):
     name = receiver.name + COPY_SUFFIX
-    mesh = _patch_mesh(name, rec, values, attr, scale_args)
+    mesh = _patch_mesh(name, rec, ro, unit, scale_args)
     old = result_copies(receiver)
     for extra in old[1:]:
         _remove_object(extra)
@@ -227,13 +289,24 @@ def _targets(scene, inp) -> list:
     return obs
 
 
+def _grid_targets(scene, inp) -> list:
+    obs = []
+    for g in inp.grids:
+        ob = scene.objects.get(g.name)
+        if ob is None or ob.type != "MESH" or len(ob.data.vertices) != len(g.points):
+            raise solver.SolverError(f"{g.name} was deleted or changed during the computation: "
+                                     f"nothing was changed, compute again")
+        obs.append(ob)
+    return obs
+
+
 def apply(context, inp, out) -> None:
     """Write the files, then the results into the scene. Everything that can fail is checked or
     written before the scene is touched, so an error leaves the scene as it was."""
     scene = context.scene
     obs = _targets(scene, inp)
+    grid_obs = _grid_targets(scene, inp)
     files = write_files(inp, out)
-    attr = ATTRIBUTE[inp.unit]
     scale_args = (*out.scale, inp.colour["scale_type"], inp.colour["colour_map"])
     displays = []
     for ob, rec, ro in zip(obs, inp.receivers, out.receivers):
@@ -243,30 +316,52 @@ def apply(context, inp, out) -> None:
                 _remove_object(copy)
             if copies and ob.name in context.view_layer.objects:
                 ob.hide_set(False)  # it was hidden behind its copy
-            _write_own_mesh(ob.data, rec, ro.values, attr, scale_args)
+            _write_own_mesh(ob.data, rec, ro, inp.unit, scale_args)
             displays.append(ob)
         else:
             if ob.type == "MESH":
                 remove_result_attributes(ob.data)
-            displays.append(_write_copy(context, ob, rec, ro.values, attr, scale_args))
-    _store_summary(scene, inp, out, obs, displays, files)
+            displays.append(_write_copy(context, ob, rec, ro, inp.unit, scale_args))
+    for ob, g in zip(grid_obs, out.grids):
+        remove_result_attributes(ob.data)
+        fields = {n: (v, None) for n, v in _parts(inp.unit, g).items()}
+        _set_results(ob.data, fields, scale_args)
+    _store_summary(scene, inp, out, obs + grid_obs, displays + grid_obs, files)
 
 
 def _store_summary(scene, inp, out, obs, displays, files) -> None:
     r = scene.hemilux.results
-    irr = out.irradiance
     r.valid = True
     r.unit, r.attribute = UNIT_TEXT[inp.unit], ATTRIBUTE[inp.unit]
-    r.method, r.resolution = irr.method, int(irr.resolution or 0)
+    r.method, r.resolution = out.method, int(out.resolution or 0)
     r.emitter = inp.emitter_name
     r.escape_fraction = -1.0 if out.escape is None else float(out.escape.escape_fraction)
     r.seconds = out.seconds
     r.output_dir = inp.out_dir or ""
+    est = out.error_estimate or {}
+    r.error_rms = -1.0 if est.get("rms") is None else float(est["rms"])
+    r.error_max = -1.0 if est.get("max") is None else float(est["max"])
+    r.error_method = str(est.get("method", ""))
+    sc = out.scene
+    r.scene_solve = sc is not None
+    r.absorbed.clear()
+    if sc is not None:
+        r.flux_unit = sc.flux_unit
+        r.emitted_flux, r.escaped_flux = sc.emitted_flux, sc.escaped_flux
+        r.residual_flux, r.balance_error = sc.residual_flux, sc.balance_error
+        r.iterations, r.converged = sc.iterations, sc.converged
+        r.light_output_ratio = float(sc.light_output_ratio) if shows_lor(sc) else -1.0
+        for key, flux in sc.absorbed_flux.items():
+            row = r.absorbed.add()
+            row.name, row.flux = out.object_names.get(key, key), float(flux)
+    else:
+        r.light_output_ratio = -1.0
     r.receivers.clear()
-    for ob, disp, rec, ro, fl in zip(obs, displays, inp.receivers, out.receivers, files):
+    for ob, disp, rec, ro, fl in zip(obs, displays, inp.receivers + inp.grids,
+                                     out.receivers + out.grids, files):
         item = r.receivers.add()
         item.name, item.receiver, item.display = rec.name, ob, disp
-        item.patches = len(rec.patches)
+        item.patches = len(getattr(rec, "patches", None) or rec.points)
         item.minimum, item.mean = ro.stats["min"], ro.stats["mean"]
         item.maximum, item.u0 = ro.stats["max"], ro.stats["u0"]
         item.files = ";".join(fl)
@@ -298,7 +393,8 @@ def recolour(scene) -> None:
         a.data.foreach_get("value", v)
         return v
 
-    patch_values = np.concatenate([values(m, r.attribute + "_face") for m in meshes])
+    patch_values = np.concatenate([values(m, r.attribute + "_face" if m.attributes.get(r.attribute + "_face")
+                                          else r.attribute) for m in meshes])
     lo, hi = colour.scale_range(patch_values, s.scale_mode, s.scale_min, s.scale_max, s.scale_type)
     for mesh in meshes:
         ca = mesh.color_attributes.get(COLOUR_ATTRIBUTE)

@@ -8,7 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import solver
 from ..solver import SolverError
+from ..solver.mesh import DEGENERATE_REL, Mesh, triangle_geometry
+from . import compat
 
 MESH_LIKE = {"MESH", "CURVE", "SURFACE", "META", "FONT"}
 
@@ -81,3 +84,110 @@ def read_geometry(obj, depsgraph, m_per_unit: float) -> Geometry:
 def mesh_topology(mesh) -> tuple:
     """(vertices, polygons, loops) of a bpy Mesh, comparable with Geometry.topology."""
     return len(mesh.vertices), len(mesh.polygons), len(mesh.loops)
+
+
+# --- objects -> solver inputs ----------------------------------------------------------------
+
+@dataclass
+class ReceiverInput:
+    name: str
+    mesh: Mesh                     # the usable triangles (world space, metres)
+    patches: solver.Patches        # world space, metres; values are computed at their centroids
+    patch_size_m: float | None     # what `patches` was cut with (None: the mesh's own triangles)
+    on_own_mesh: bool              # the patches are the mesh's own faces: results go on obj.data
+    topology: tuple                # (vertices, polygons, loops) the results are indexed by
+    patch_polygon: np.ndarray      # (P,) the evaluated mesh's polygon each patch lies in
+    patch_vertices: np.ndarray     # (P, 3) evaluated vertex indices of the parent triangle
+    local_from_world: np.ndarray   # (4, 4) world metres -> the receiver's local Blender units
+    reflectance: float = 0.0
+    file_stem: str = ""
+
+
+@dataclass
+class GridInput:
+    """Measurement points: the vertices of a grid object, with their normals (world, metres)."""
+
+    name: str
+    points: np.ndarray             # (G, 3)
+    normals: np.ndarray            # (G, 3) unit
+    file_stem: str = ""
+
+
+def usable(corners: np.ndarray) -> np.ndarray:
+    """Triangles with a finite, non-zero area (the solver's own criterion, see solver/mesh.py)."""
+    _, _, area = triangle_geometry(corners)
+    longest2 = np.max([((corners[:, (k + 1) % 3] - corners[:, k]) ** 2).sum(-1) for k in range(3)], 0)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(corners).all((1, 2)) & (2 * area > DEGENERATE_REL * longest2)
+
+
+def receiver_input(ob, depsgraph, m_per_unit) -> ReceiverInput:
+    g = read_geometry(ob, depsgraph, m_per_unit)
+    keep = usable(g.vertices[g.triangles])
+    if not keep.any():
+        raise SolverError(f"{ob.name}: no face with a non-zero area")
+    uv = g.uv[keep] if g.uv is not None else None
+    mesh = Mesh(g.vertices, g.triangles[keep], uv, ob.name)
+    size = ob.hemilux.patch_size * m_per_unit
+    size = size if size > 0 else None
+    patches = solver.make_patches(mesh, size)
+    tri = np.nonzero(keep)[0][patches.parent]          # evaluated loop triangle of each patch
+    on_own = (ob.type == "MESH" and g.triangles_only and bool(keep.all())
+              and len(patches) == len(g.triangles)
+              and g.topology == mesh_topology(ob.data))
+    return ReceiverInput(ob.name, mesh, patches, size, on_own, g.topology, g.tri_polygon[tri],
+                         g.triangles[tri], g.local_from_world, reflectance_of(ob))
+
+
+def solid(ob, depsgraph, m_per_unit, warnings) -> Mesh:
+    """An emitter's or occluder's evaluated mesh, cleaned by the solver (changes named in warnings)."""
+    g = read_geometry(ob, depsgraph, m_per_unit)
+    mesh, report = solver.mesh_from_arrays(g.vertices, g.triangles, name=ob.name)
+    if report.changed:
+        warnings.append(f"{ob.name}: {report}")
+    return mesh
+
+
+def reflectance_of(ob, warnings=None) -> float:
+    """The object's diffuse reflectance: its own override, else the linear luminance of its first
+    material's base colour (compat.reflectance), clipped to the solver's [0, 0.99]."""
+    hx = ob.hemilux
+    if hx.reflectance_source == "CUSTOM":
+        return float(hx.reflectance)
+    mat = ob.active_material if ob.type in MESH_LIKE else None
+    if mat is None and getattr(ob, "material_slots", None):
+        mat = next((s.material for s in ob.material_slots if s.material is not None), None)
+    rho, colour = compat.reflectance(mat)
+    if warnings is not None and not colour.exact:
+        warnings.append(f"{ob.name}: reflectance {rho:.2f} from {colour.source} (a stand-in: "
+                        f"set it by hand to be sure)")
+    return float(min(max(rho, 0.0), 0.99))
+
+
+def grid_input(ob, depsgraph, m_per_unit) -> GridInput:
+    """A grid object's evaluated vertices; normals: the vertex normals when it has faces, else the
+    object's local +Z. Results go on its vertices, so modifiers must keep the vertex count."""
+    if ob.type != "MESH":
+        raise SolverError(f"{ob.name}: a grid must be a mesh object (its vertices are the points)")
+    ev = ob.evaluated_get(depsgraph)
+    me = ev.to_mesh()
+    try:
+        n = len(me.vertices)
+        co = np.empty(n * 3, np.float64)
+        me.vertices.foreach_get("co", co)
+        nrm = np.empty(n * 3, np.float64)
+        me.vertices.foreach_get("normal", nrm)
+        has_faces = len(me.polygons) > 0
+        world = np.array(ev.matrix_world, dtype=np.float64)
+    finally:
+        ev.to_mesh_clear()
+    if n == 0:
+        raise SolverError(f"{ob.name}: the grid has no vertices")
+    if n != len(ob.data.vertices):
+        raise SolverError(f"{ob.name}: its modifiers change the vertex count; apply them first")
+    m3 = world[:3, :3]
+    pts = (co.reshape(-1, 3) @ m3.T + world[:3, 3]) * m_per_unit
+    local = nrm.reshape(-1, 3) if has_faces else np.tile([0.0, 0.0, 1.0], (n, 1))
+    normals = local @ np.linalg.inv(m3)                 # normals transform by the inverse transpose
+    normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
+    return GridInput(ob.name, pts, normals)

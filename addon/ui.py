@@ -3,7 +3,7 @@ import bpy
 
 from .colour import format_value
 from .ops import role_objects
-from .scene_io import MESH_LIKE
+from .scene_io import MESH_LIKE, reflectance_of
 
 
 class _Sidebar:
@@ -25,8 +25,10 @@ class VIEW3D_PT_hemilux(_Sidebar, bpy.types.Panel):
         col = layout.column(align=True)
         col.operator("hemilux.set_roles", icon="RESTRICT_SELECT_OFF")
         lamp = emitters[0].name if len(emitters) == 1 else (f"{len(emitters)} lamps" if emitters else "none")
+        grids = role_objects(scene, with_grids=True)[3]
         col.label(text=f"Lamp: {lamp}", icon="LIGHT")
-        col.label(text=f"Receivers: {len(receivers)}   Occluders: {len(occluders)}", icon="MESH_PLANE")
+        col.label(text=f"Receivers: {len(receivers)}   Occluders: {len(occluders)}   Grids: {len(grids)}",
+                  icon="MESH_PLANE")
 
         ob = context.active_object
         if ob is not None and ob.type in MESH_LIKE:
@@ -41,8 +43,16 @@ class VIEW3D_PT_hemilux(_Sidebar, bpy.types.Panel):
                     row.prop(hx, "flux")
                     row.prop(hx, "flux_unit", text="")
                     box.prop(hx, "emitter_patch_size")
+                    box.operator("hemilux.export_photometry", icon="LIGHT_SPOT")
                 elif hx.role == "RECEIVER":
                     box.prop(hx, "patch_size")
+                if hx.role in {"EMITTER", "RECEIVER", "OCCLUDER"}:
+                    row = box.row(align=True)
+                    row.prop(hx, "reflectance_source", text="Reflectance")
+                    if hx.reflectance_source == "CUSTOM":
+                        row.prop(hx, "reflectance", text="")
+                    else:
+                        row.label(text=f"{reflectance_of(ob):.2f}")
 
         if rt.running:
             layout.progress(factor=rt.progress, type="BAR", text=rt.status or "Computing")
@@ -68,12 +78,17 @@ class VIEW3D_PT_hemilux_settings(_Sidebar, bpy.types.Panel):
         col.prop(s, "method")
         col.prop(s, "resolution")
         col.prop(s, "unit")
+        col.prop(s, "tolerance")
+        col.prop(s, "interreflections")
         col.separator()
         col.prop(s, "compute_escape")
         sub = col.column()
         sub.active = s.compute_escape
         sub.prop(s, "escape_resolution", text="Resolution")
         sub.prop(s, "escape_samples", text="Samples")
+        col.separator()
+        col.prop(s, "photometry_c_step")
+        col.prop(s, "photometry_gamma_step")
         col.separator()
         col.prop(s, "write_files")
         sub = col.column()
@@ -94,8 +109,12 @@ class VIEW3D_PT_hemilux_results(_Sidebar, bpy.types.Panel):
             return
         layout.label(text=f"{r.method}{f' {r.resolution}' if r.resolution else ''}, {r.seconds:.1f} s, "
                           f"in {r.unit}")
+        if r.error_rms >= 0:
+            layout.label(text=f"Estimated error: {r.error_rms:.2%} RMS, {r.error_max:.2%} max")
         if r.escape_fraction >= 0:
             layout.label(text=f"{r.emitter}: escape efficiency {r.escape_fraction:.1%}", icon="LIGHT")
+        if r.scene_solve:
+            _draw_balance(layout.box(), r)
         grid = layout.grid_flow(row_major=True, columns=5, even_columns=False, align=True)
         for head in ("Receiver", "Min", "Mean", "Max", "U0"):
             grid.label(text=head)
@@ -107,6 +126,41 @@ class VIEW3D_PT_hemilux_results(_Sidebar, bpy.types.Panel):
         if r.output_dir:
             layout.label(text=f"Files: {r.output_dir}", icon="FILE_FOLDER")
         layout.operator("hemilux.show_colours", icon="SHADING_SOLID")
+
+
+def _draw_balance(box, r):
+    """The energy balance of a scene solve: emitted = absorbed + escaped + residual + error."""
+    u = r.flux_unit
+    box.label(text=f"Energy balance ({u})", icon="LIGHT_DATA")
+    col = box.column(align=True)
+    col.label(text=f"Emitted: {format_value(r.emitted_flux)}")
+    for row in r.absorbed:
+        col.label(text=f"  absorbed by {row.name}: {format_value(row.flux)}")
+    col.label(text=f"Escaped: {format_value(r.escaped_flux)}")
+    col.label(text=f"Residual: {format_value(r.residual_flux)}, {r.iterations} iteration(s)"
+                   f"{'' if r.converged else ' (not converged)'}")
+    col.label(text=f"Balance error: {format_value(r.balance_error)}")
+    if r.light_output_ratio >= 0:
+        box.label(text=f"Light output ratio: {r.light_output_ratio:.1%}", icon="LIGHT_SPOT")
+
+
+class VIEW3D_PT_hemilux_photometry(_Sidebar, bpy.types.Panel):
+    bl_label = "Photometry"
+    bl_parent_id = "VIEW3D_PT_hemilux"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        p = context.scene.hemilux.photometry
+        layout = self.layout
+        layout.operator("hemilux.export_photometry", icon="LIGHT_SPOT")
+        if not p.valid:
+            layout.label(text="Not exported yet")
+            return
+        col = layout.column(align=True)
+        col.label(text=f"{p.emitter}")
+        col.label(text=f"Efficiency: {p.efficiency:.1%}")
+        col.label(text=f"Maximum intensity: {format_value(p.max_intensity)} {p.intensity_unit}")
+        col.label(text="Beam angle: " + ("undefined" if p.beam_angle < 0 else f"{p.beam_angle:.1f}\u00b0"))
 
 
 class VIEW3D_PT_hemilux_legend(_Sidebar, bpy.types.Panel):
@@ -139,7 +193,7 @@ class VIEW3D_PT_hemilux_legend(_Sidebar, bpy.types.Panel):
 
 
 CLASSES = (VIEW3D_PT_hemilux, VIEW3D_PT_hemilux_settings, VIEW3D_PT_hemilux_results,
-           VIEW3D_PT_hemilux_legend)
+           VIEW3D_PT_hemilux_photometry, VIEW3D_PT_hemilux_legend)
 
 
 def register():
