@@ -194,3 +194,75 @@ def preview_image(lightmap, lo: float, hi: float, kind: str, cmap: str, unit: st
         canvas[y, x0 + bar_w:x0 + bar_w + gap // 2] = 0  # tick mark
         stamp(text, x0 + bar_w + gap, y - 7 * s // 2)
     return canvas
+
+
+# --- plan views with isolux lines ------------------------------------------------------------
+
+def plan_axes(normals, areas):
+    """(u, v, n) for a view of a (near) planar receiver from its front: n the area-weighted mean
+    normal, v 'up' (world +Z projected into the plane; world +Y for a horizontal surface), u = v x n
+    to the right. None when the receiver is not planar (normals spread by more than ~8 degrees)."""
+    n = (np.asarray(normals) * np.asarray(areas)[:, None]).sum(0)
+    ln = np.linalg.norm(n)
+    if ln == 0 or (np.asarray(normals) @ (n / ln)).min() < 0.99:
+        return None
+    n = n / ln
+    up = np.array([0.0, 1.0, 0.0]) if abs(n[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
+    v = up - (up @ n) * n
+    v /= np.linalg.norm(v)
+    return np.cross(v, n), v, n
+
+
+def plan_uv(corners, axes, max_px: int):
+    """Patch corners (P, 3, 3) projected on the plan axes as 0..1 image coordinates, and the image
+    (width, height) with the receiver's own aspect ratio, the longer side max_px."""
+    u, v, _ = axes
+    x, y = corners @ u, corners @ v
+    ex, ey = float(np.ptp(x)) or 1.0, float(np.ptp(y)) or 1.0
+    uv = np.stack([(x - x.min()) / ex, (y - y.min()) / ey], -1)
+    if ex >= ey:
+        w, h = max_px, max(8, round(max_px * ey / ex))
+    else:
+        w, h = max(8, round(max_px * ex / ey)), max_px
+    return uv, w, h
+
+
+def _box_blur(img, covered, r: int):
+    """Mean over a (2r+1)^2 window of the covered texels (separable, summed-area)."""
+    def blur1(a, axis):
+        c = np.cumsum(np.pad(a, [(r + 1, r) if k == axis else (0, 0) for k in range(2)]), axis=axis)
+        hi = np.take(c, np.arange(2 * r + 1, c.shape[axis]), axis=axis)
+        lo = np.take(c, np.arange(0, c.shape[axis] - 2 * r - 1), axis=axis)
+        return hi - lo
+    num = np.where(covered, img, 0.0)
+    wgt = covered.astype(np.float64)
+    for axis in (0, 1):
+        num, wgt = blur1(num, axis), blur1(wgt, axis)
+    return np.divide(num, wgt, out=np.zeros_like(num), where=wgt > 0)
+
+
+def isolux_image(values_img, covered, lo, hi, kind, cmap, unit, levels, smooth_px: int = 1) -> np.ndarray:
+    """The preview (preview_image) with isolux lines at `levels`, each labelled with its value:
+    a line where the smoothed field crosses a level between neighbouring covered texels."""
+    shown = np.where(covered, values_img, np.nan)
+    canvas = preview_image(shown, lo, hi, kind, cmap, unit)
+    h, w = values_img.shape
+    f = _box_blur(np.asarray(values_img, np.float64), covered, max(1, smooth_px))
+    s = max(1, min(h, w) // 256 + 1) if max(h, w) >= 256 else 1
+    for level in levels:
+        above = f >= level
+        line = np.zeros((h, w), bool)
+        line[:, :-1] |= (above[:, :-1] != above[:, 1:]) & covered[:, :-1] & covered[:, 1:]
+        line[:-1, :] |= (above[:-1, :] != above[1:, :]) & covered[:-1, :] & covered[1:, :]
+        if not line.any():
+            continue
+        canvas[:h, :w][line] = 0
+        rows, cols = np.nonzero(line)
+        k = len(rows) // 2  # a label halfway along the line (in scan order)
+        bm = _text(format_value(level), s)
+        y = int(np.clip(rows[k] - bm.shape[0] // 2, 0, h - bm.shape[0])) if h >= bm.shape[0] else 0
+        x = int(np.clip(cols[k] + 2, 0, max(w - bm.shape[1], 0)))
+        region = canvas[y:y + bm.shape[0], x:min(x + bm.shape[1], w)]
+        box = bm[:region.shape[0], :region.shape[1]]
+        region[...] = np.where(box[..., None], 0, 255).astype(np.uint8)
+    return canvas

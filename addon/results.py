@@ -26,6 +26,7 @@ from mathutils import Matrix
 
 from .. import solver
 from ..solver.formats.exr import write_exr
+from ..solver.formats.lightmap import bake_lightmap, coverage
 from ..solver.cli.scene import result_rows
 from ..solver.formats.meshio import atomic_write, write_result_csv, write_text_atomic
 from . import colour, scene_io
@@ -71,12 +72,12 @@ def write_files(inp, out) -> list:
         else:
             write_result_csv(files[0], rec.patches.centroids, rec.patches.normals, ro.values)
         if ro.lightmap is not None:
-            files += [base + ".exr", base + ".png"]
-            write_exr(files[1], ro.lightmap, exr_header(inp, out, k))
-            shown = np.where(ro.covered, ro.lightmap, np.nan)  # no data outside the UV charts
-            rgb = colour.preview_image(shown, lo, hi, inp.colour["scale_type"],
-                                       inp.colour["colour_map"], unit)
-            with atomic_write(files[2]) as tmp:
+            files.append(base + ".exr")
+            write_exr(files[-1], ro.lightmap, exr_header(inp, out, k))
+        rgb = preview(rec.patches, ro, lo, hi, inp.colour, unit, inp.lightmap_size)
+        if rgb is not None:
+            files.append(base + ".png")
+            with atomic_write(files[-1]) as tmp:
                 colour.write_png(tmp, rgb)
         written.append(files)
     for k, g in enumerate(inp.grids):
@@ -85,6 +86,24 @@ def write_files(inp, out) -> list:
         written.append([path])
     write_text_atomic(os.path.join(inp.out_dir, SUMMARY_FILE), json.dumps(summary_dict(inp, out), indent=2))
     return written
+
+
+def preview(p, ro, lo, hi, c, unit, size):
+    """The PNG preview of a receiver: a plan view of a planar receiver with its own aspect ratio
+    (the longer side `size` pixels) and labelled isolux lines at the legend's inner ticks; for a
+    curved receiver, its UV lightmap; None when it has neither."""
+    kind, cmap = c["scale_type"], c["colour_map"]
+    axes = colour.plan_axes(p.normals, p.areas)
+    if axes is None:
+        if ro.lightmap is None:
+            return None
+        return colour.preview_image(np.where(ro.covered, ro.lightmap, np.nan), lo, hi, kind, cmap, unit)
+    uv, w, h = colour.plan_uv(p.corners, axes, size)
+    img = bake_lightmap(uv, ro.values, w, h, dilate=0)
+    covered = coverage(uv, w, h) >= 0
+    patch_px = np.sqrt(np.mean(p.areas)) / max(np.ptp(p.corners @ axes[0]), np.ptp(p.corners @ axes[1])) * max(w, h)
+    levels = colour.legend_ticks(lo, hi, kind)[1:-1]
+    return colour.isolux_image(img, covered, lo, hi, kind, cmap, unit, levels, int(patch_px // 2))
 
 
 def summary_dict(inp, out) -> dict:

@@ -2,7 +2,9 @@
 
     python tools/blender_cli.py compute blend_scenes/spiral_desk.blend --out out/spiral_desk
     python tools/blender_cli.py compute SCENE.blend --out DIR [--save OUT.blend] [--method M]
-        [--resolution N] [--emitter NAME --flux-lm F | --flux-w F] [--receiver NAME ...] [--no-escape]
+        [--resolution N] [--tolerance REL] [--emitter NAME[=FLUX] ... [--flux-unit lm|W]]
+        [--flux-lm F | --flux-w F] [--receiver NAME ...] [--grid NAME ...]
+        [--interreflections | --no-indirect] [--no-escape]
 
 It builds this repository's extension with tools/build_extension.py, installs and enables it in a
 Blender user folder (BLENDER_USER_RESOURCES; a temporary one unless you set it), and runs the
