@@ -592,6 +592,8 @@ def photometry_argv(context, out_dir: str, warnings: list):
             "--flux-lm" if hx.flux_unit == "LM" else "--flux-w", repr(float(hx.flux)),
             "--c-step", repr(float(s.photometry_c_step)), "--gamma-step", repr(float(s.photometry_gamma_step)),
             "--no-distance", "--quiet", "--ies", base + ".ies", "--ldt", base + ".ldt", "--json", base + ".json"]
+    if s.photometry_resolution:
+        argv += ["--resolution", str(s.photometry_resolution)]
     for path in paths[1:]:
         argv += ["--occluder", path]
     try:

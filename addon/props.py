@@ -181,6 +181,9 @@ class HemiluxSceneProps(bpy.types.PropertyGroup):
     photometry_gamma_step: FloatProperty(name="Gamma step", default=2.5, min=0.5, max=90.0,
                                          description="Photometry: gamma angle step in degrees "
                                                      "(divides 180)")
+    photometry_resolution: IntProperty(name="Photometry resolution", default=0, min=0, max=4096,
+                                       description="Photometry: pixels across the lamp per view "
+                                                   "(8 to 4096); 0: the solver's default (128)")
     results: PointerProperty(type=HemiluxResults)
     photometry: PointerProperty(type=HemiluxPhotometry)
 

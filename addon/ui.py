@@ -89,6 +89,7 @@ class VIEW3D_PT_hemilux_settings(_Sidebar, bpy.types.Panel):
         col.separator()
         col.prop(s, "photometry_c_step")
         col.prop(s, "photometry_gamma_step")
+        col.prop(s, "photometry_resolution")
         col.separator()
         col.prop(s, "write_files")
         sub = col.column()
