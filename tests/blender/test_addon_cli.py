@@ -106,3 +106,37 @@ def test_bundled_scenes_have_their_roles(extension, name, receivers):
     job = ops.Job(bpy.context)  # everything reads and checks; the solve itself is left to the demo
     assert sum(len(r.patches) for r in job.inputs.receivers) > 500
     job.cancel()
+
+
+def test_several_emitters_with_their_fluxes_and_the_scene_options(cli, extension, tmp_path):
+    """--emitter NAME=FLUX twice (the second lamp at twice the flux), --interreflections,
+    --tolerance: E = F1 + 2 F2 in W/m2 (exitances 1 and 2 W/m2, Modest #10, rtol 1e-5 for the
+    scene solve's point offset; interreflections on but every reflectance is that of a black
+    material, so the indirect part is exactly 0)."""
+    from addon_scenes import plane
+    lamp, desk = square_over_desk(0.2, 0.5, desk=1.0, patch=0.3)
+    lamp.location.x = -0.3
+    plane("Lamp2", 0.2, (0.3, 0, 0.5), (np.pi, 0, 0))
+    black = extension.addon.compat.new_material("Black", (0.0, 0.0, 0.0))
+    for ob in bpy.data.objects:
+        ob.hemilux.role = "NONE"
+        ob.data.materials.append(black)
+    path = str(tmp_path / "two.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    out = tmp_path / "out"
+    assert cli.main(["compute", path, "--out", str(out), "--emitter", "Lamp=0.04", "--emitter", "Lamp2=0.08",
+                     "--flux-unit", "W", "--receiver", "Desk", "--method", "analytic",
+                     "--interreflections", "--tolerance", "0.01"]) == 0
+    s = bpy.context.scene.hemilux
+    assert s.interreflections and s.tolerance == pytest.approx(0.01)
+    with open(out / "Desk.csv") as f:
+        assert f.readline().strip() == "x,y,z,nx,ny,nz,E,E_direct,E_indirect"
+    rows = np.loadtxt(out / "Desk.csv", delimiter=",", skiprows=1)
+    p = rows[:, :3]
+    want = f_rectangle(p, -0.4, -0.2, -0.1, 0.1, 0.5) + 2 * f_rectangle(p, 0.2, 0.4, -0.1, 0.1, 0.5)
+    np.testing.assert_allclose(rows[:, 6], want, rtol=1e-5)
+    np.testing.assert_array_equal(rows[:, 8], 0.0)
+    summary = json.loads((out / "hemilux_summary.json").read_text())
+    assert summary["energy_balance"]["emitted_flux"] == pytest.approx(0.12, rel=1e-6)
+    assert [e["name"] for e in summary["emitters"]] == ["Lamp", "Lamp2"]
+    assert cli.main(["compute", path, "--out", str(out), "--emitter", "Lamp=x"]) == 1
