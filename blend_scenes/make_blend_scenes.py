@@ -11,6 +11,12 @@ spiral_desk.blend  a spiral CFL (1200 lm) with its ballast housing (occluder), 0
                    centre of a 1.0 x 0.6 m desk (receiver, 5 cm patches)
 stick_room.blend   a 3U stick CFL (900 lm) with its housing hanging in a 3 x 3 x 2.7 m room whose
                    floor, ceiling and four walls are receivers (25 cm patches)
+luminaire.blend    the spiral CFL (900 lm) with its ballast (rho 0.5) in a conical reflector (rho 0.8),
+                   no room: the energy balance's light output ratio; Interreflections on
+                   (blend_scenes/luminaire/luminaire.toml, the same meshes)
+office.blend       two spiral CFLs (900 lm each) over a desk (0.3) in a 4 x 3 x 2.8 m room (ceiling
+                   0.7, walls 0.5, floor 0.2) with a 0.75 m workplane grid; Interreflections on
+                   (blend_scenes/office/office.toml, the same meshes and points)
 tests/blender/materials_4_2.blend
                    materials as 4.2 stores them (nodes off with and without a tree, Principled,
                    RGB node, texture, Diffuse, Emission), for addon/compat.py's tests: 5.0
@@ -151,6 +157,72 @@ def stick_room():
     save("stick_room.blend")
 
 
+def grey_material(rho):
+    """A Principled BSDF of grey base colour rho: its linear luminance, the add-on's default
+    reflectance, is rho (the BT.709 weights sum to 1)."""
+    name = f"Grey {rho:g}"
+    m = bpy.data.materials.get(name)
+    if m is None:
+        m = bpy.data.materials.new(name)
+        m.use_nodes = True  # 4.2: creates the Principled BSDF and the output
+        m.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (rho, rho, rho, 1.0)
+        m.diffuse_color = (rho, rho, rho, 1.0)
+    return m
+
+
+def scene_file_objects(folder, toml_name, coll):
+    """The objects and grids of a scene file (solver/formats/scenefile.py's format), as Blender
+    objects with the same meshes, roles, fluxes, patch sizes and reflectances (as materials; an
+    emitter without one gets a custom 0, as the file's default)."""
+    import tomllib
+
+    from solver.formats.meshio import read_mesh, read_points_csv
+    with open(os.path.join(folder, toml_name), "rb") as f:
+        doc = tomllib.load(f)
+    unit = doc.get("unit", "m")
+    for o in doc.get("object", []):
+        m = read_mesh(os.path.join(folder, o["mesh"]), unit)
+        ob = solver_mesh_object(o["name"], m, (0.0, 0.0, 0.0), coll)
+        hx = ob.hemilux
+        hx.role = o["role"].upper()
+        hx.patch_size = float(o.get("patch_size", 0.0))
+        if "flux_lm" in o:
+            hx.flux, hx.flux_unit = float(o["flux_lm"]), "LM"
+        rho = float(o.get("reflectance", 0.0))
+        if rho > 0:
+            ob.data.materials.append(grey_material(rho))
+        else:
+            hx.reflectance_source, hx.reflectance = "CUSTOM", 0.0
+    for g in doc.get("grid", []):
+        pts, normals = read_points_csv(os.path.join(folder, g["points"]), unit)
+        if not np.allclose(normals, [0.0, 0.0, 1.0]):
+            raise SystemExit(f"{g['name']}: a grid object without faces measures along +Z only")
+        mesh = bpy.data.meshes.new(g["name"])
+        mesh.from_pydata(pts.tolist(), [], [])  # vertices only: the measurement points
+        ob = bpy.data.objects.new(g["name"], mesh)
+        coll.objects.link(ob)
+        ob.hemilux.role = "GRID"
+    bpy.context.scene.hemilux.interreflections = True
+
+
+def luminaire():
+    scene, coll = new_scene("luminaire")
+    scene.hemilux.output_folder = "//luminaire_hemilux/"
+    scene.hemilux.compute_escape = False
+    scene_file_objects(os.path.join(HERE, "luminaire"), "luminaire.toml", coll)
+    camera((0.5, -0.5, 0.2), (0.0, 0.0, 0.0))
+    save("luminaire.blend")
+
+
+def office():
+    scene, coll = new_scene("office")
+    scene.hemilux.output_folder = "//office_hemilux/"
+    scene.hemilux.compute_escape = False
+    scene_file_objects(os.path.join(HERE, "office"), "office.toml", coll)
+    camera((3.6, -0.4, 2.2), (1.5, 1.5, 0.8))
+    save("office.blend")
+
+
 # name: (base colour set in the tree, viewport colour, how the material is built); the expected
 # colours are restated in tests/blender/test_compat.py
 LEGACY_MATERIALS = {
@@ -215,6 +287,8 @@ def main(argv=None):
     install_extension(os.path.join(_TMP.name, "dist"))
     spiral_desk()
     stick_room()
+    luminaire()
+    office()
     legacy_materials()
     return 0
 

@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
@@ -82,3 +83,32 @@ def _contents(path):
                      len(ob.data.vertices) if ob.type == "MESH" else None)
            for ob in bpy.data.objects}
     return obs, sorted(m.name for m in bpy.data.materials)
+
+
+@pytest.mark.parametrize("name", ["luminaire", "office"])
+def test_scene_blend_equals_its_scene_file(extension, name):
+    """luminaire.blend and office.blend hold their scene files' objects: what the add-on hands
+    the solver (ops.gather -> ops.solver_scene) against solver.read_scene_file of the .toml.
+    Tolerances: Blender stores vertices, fluxes, patch sizes and colours as float32 (relative
+    6e-8; coordinates of a few metres: atol 1e-6 m)."""
+    solver, ops = extension.solver, extension.addon.ops
+    bpy.ops.wm.open_mainfile(filepath=str(ROOT / "blend_scenes" / f"{name}.blend"))
+    assert bpy.context.scene.hemilux.interreflections
+    mine, _ = ops.solver_scene(ops.gather(bpy.context))
+    ref, _, _ = solver.read_scene_file(ROOT / "blend_scenes" / name / f"{name}.toml")
+    by_name = {o.name: o for o in mine.objects}
+    assert sorted(by_name) == sorted(o.name for o in ref.objects)
+    for o in ref.objects:
+        m = by_name[o.name]
+        assert (m.role, m.flux_kind) == (o.role, o.flux_kind), o.name
+        if o.flux_lm is not None:
+            assert m.flux_lm == pytest.approx(o.flux_lm, rel=1e-6)
+        assert m.reflectance == pytest.approx(o.reflectance, abs=1e-6), o.name
+        assert (m.patch_size_m or 0.0) == pytest.approx(o.patch_size_m or 0.0, rel=1e-6), o.name
+        assert len(m.mesh.triangles) == len(o.mesh.triangles), o.name
+        np.testing.assert_allclose(np.sort(m.mesh.corners.reshape(-1, 9), 0),
+                                   np.sort(o.mesh.corners.reshape(-1, 9), 0), atol=1e-6)
+    assert [g.name for g in mine.grids] == [g.name for g in ref.grids]
+    for g, h in zip(mine.grids, ref.grids):
+        np.testing.assert_allclose(g.points, h.points, atol=1e-6)
+        np.testing.assert_allclose(g.normals, h.normals, atol=1e-12)
