@@ -22,6 +22,7 @@ import bpy
 import numpy as np
 
 from .. import solver
+from ..solver.solves.accuracy import DEFAULT_TOLERANCE
 from ..solver.solves.escape import escape_steps
 from ..solver.formats.lightmap import bake_lightmap, coverage
 from ..solver.mesh import Mesh
@@ -33,6 +34,7 @@ TICK_S = 0.03          # seconds of solver work per timer tick (at least one chu
 TIMER_S = 0.01         # timer interval
 SOLVE_SHARE = 0.97     # of the progress bar for the solver; the lightmaps get the rest
 ESCAPE_SHARE = 0.2     # of the progress bar for the escape efficiency, when it is computed
+SCENE_DIRECT_TOLERANCE = DEFAULT_TOLERANCE  # what auto aims at in a scene solve's direct stage
 
 
 @dataclass
@@ -191,6 +193,12 @@ def gather(context) -> Inputs:
     for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
         item.file_stem = stem
     scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections)
+    if scene_solve and abs(s.tolerance - SCENE_DIRECT_TOLERANCE) > 1e-9 and not s.resolution:
+        # solver.SolveSettings has no direct-stage tolerance: its auto runs at the default
+        warnings.append(f"tolerance {s.tolerance:g}: a scene solve (several lamps, grids or "
+                        f"interreflections) picks its direct-light resolution for the default "
+                        f"{SCENE_DIRECT_TOLERANCE:g} and reports no error estimate; set a "
+                        f"resolution by hand for more accuracy")
     return Inputs(
         emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
         occluder_reflectances=[scene_io.reflectance_of(o) for o in occluders],
