@@ -55,6 +55,11 @@ def test_export_photometry_equals_the_command(extension, tmp_path):
     assert p.max_intensity == pytest.approx(theirs["max_intensity_cd"], rel=1e-6)
     assert p.beam_angle == pytest.approx(theirs["beam_angle_deg"], rel=1e-6)
     assert 0.0 < p.efficiency < 1.0  # the reflector sends part of the light back to the lamp
+    from test_addon_register import draw_all
+    labels = [t for kind, t in draw_all(extension) if kind == "label"]
+    assert f"Efficiency: {p.efficiency:.1%}" in labels
+    assert any(t.startswith("Maximum intensity: ") and t.endswith(" W/sr") for t in labels)
+    assert f"Beam angle: {p.beam_angle:.1f}\u00b0" in labels
 
 
 def read_png(path):

@@ -184,6 +184,11 @@ def test_light_output_ratio_of_a_luminaire(extension):
     assert r.escaped_flux > 0.01 * r.emitted_flux
     assert 0.0 < r.light_output_ratio < 1.0
     assert r.light_output_ratio == pytest.approx(r.escaped_flux / r.emitted_flux, rel=0.05)
+    from test_addon_register import draw_all  # the panels, drawn into a recording layout
+    labels = [t for kind, t in draw_all(extension) if kind == "label"]
+    assert "Energy balance (W)" in labels and f"Light output ratio: {r.light_output_ratio:.1%}" in labels
+    assert any(t.startswith("  absorbed by Reflector: ") for t in labels)
+    assert any(t.startswith("Residual: ") and "iteration" in t for t in labels)
 
 
 def test_cancel_during_the_interreflections_leaves_the_scene_unchanged(extension):
