@@ -258,18 +258,20 @@ SCENE_STAGES = {"direct": (0.0, 0.45), "lamp balance": (0.45, 0.1), "form factor
 
 def _scene_stepped(steps):
     """Re-yield scene_steps' (stage, done, total) as (fraction, status); return its result."""
+    fraction = 0.0
     while True:
         try:
             stage, done, total = next(steps)
         except StopIteration as stop:
             return stop.value
-        start, span = SCENE_STAGES["iteration" if stage.startswith("iteration") else stage] \
-            if (stage.startswith("iteration") or stage in SCENE_STAGES) else (0.0, 0.0)
-        if stage.startswith("iteration"):
+        key = "iteration" if stage.startswith("iteration") else stage
+        start, span = SCENE_STAGES.get(key, (fraction, 0.0))  # a stage unknown here: stay put
+        if key == "iteration":
             text = f"Interreflections: iteration {done} (at most {total})"
         else:
             text = f"{stage.capitalize()}: {done} of {total}"
-        yield start + span * min(done / max(total, 1), 1.0), text
+        fraction = start + span * min(done / max(total, 1), 1.0)
+        yield fraction, text
 
 
 def _outcomes(inp, items, parts, share):
