@@ -249,7 +249,7 @@ def isolux_image(values_img, covered, lo, hi, kind, cmap, unit, levels, smooth_p
     h, w = values_img.shape
     f = _box_blur(np.asarray(values_img, np.float64), covered, max(1, smooth_px))
     s = max(1, min(h, w) // 256 + 1) if max(h, w) >= 256 else 1
-    for level in levels:
+    for i, level in enumerate(levels):
         above = f >= level
         line = np.zeros((h, w), bool)
         line[:, :-1] |= (above[:, :-1] != above[:, 1:]) & covered[:, :-1] & covered[:, 1:]
@@ -258,7 +258,10 @@ def isolux_image(values_img, covered, lo, hi, kind, cmap, unit, levels, smooth_p
             continue
         canvas[:h, :w][line] = 0
         rows, cols = np.nonzero(line)
-        k = len(rows) // 2  # a label halfway along the line (in scan order)
+        # the label where the line comes nearest to a point moving along the diagonal with the
+        # level, so that the labels of concentric lines do not stack on one row
+        t = (i + 1) / (len(levels) + 1)
+        k = int(np.argmin((rows - t * h) ** 2 + (cols - t * w) ** 2))
         bm = _text(format_value(level), s)
         y = int(np.clip(rows[k] - bm.shape[0] // 2, 0, h - bm.shape[0])) if h >= bm.shape[0] else 0
         x = int(np.clip(cols[k] + 2, 0, max(w - bm.shape[1], 0)))
