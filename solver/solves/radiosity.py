@@ -434,7 +434,8 @@ def _scene_steps(scene, settings, workers, runner):
             e_dir[b[i]:b[i + 1]] += irr
             meth.add((m, res))
             for key, v in dd.items():
-                d_dec[key] = d_dec.get(key, 0) + v if isinstance(v, int) and not isinstance(v, bool) else v
+                counted = key.endswith("_receivers") and isinstance(v, int)  # counts over blocks
+                d_dec[key] = d_dec.get(key, 0) + v if counted else v
             done += len(irr)
             yield "direct", done, total_direct
         dec["emitters"][o.name] = {
@@ -480,7 +481,8 @@ def _scene_steps(scene, settings, workers, runner):
     lamp = {}
     all_corners = np.concatenate([o.mesh.corners for o in objs])
     obj_of_tri = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
-    cull_tri = np.concatenate([np.full(len(o.mesh.triangles), is_closed(o.mesh)) for o in objs])
+    closed_obj = np.array([is_closed(o.mesh) for o in objs])
+    cull_tri = closed_obj[obj_of_tri]
     lctx = targets_context(all_corners)
     for e in emit_idx:
         o = objs[e]
@@ -529,7 +531,7 @@ def _scene_steps(scene, settings, workers, runner):
                     and can_block(objs[k].mesh, pts_for_test, 0.5 * d_off)]
         analytic = not blockers
         ectx = targets_context(pat.corners)
-        cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+        cull_p = closed_obj[pat.obj]
         dec["exchange"] = {
             "patches": n_ex, "shooting_patches": int(len(shooters)),
             "form_factors": ("analytic (exact point-to-triangle): no object can block a patch-to-patch ray"
@@ -595,7 +597,7 @@ def _scene_steps(scene, settings, workers, runner):
         gp = np.concatenate([p_off[need]] + grid_pts)
         gn = np.concatenate([pat.normals[need]] + [g.normals for g in scene.grids])
         if len(gp):
-            cull_p = np.array([is_closed(objs[k].mesh) for k in pat.obj])
+            cull_p = closed_obj[pat.obj]
             b = _split(len(gp), workers)
             jobs = [(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], ectx, cull_p, pat.obj, n_obj, ex_res, analytic,
                      bvals) for i in range(len(b) - 1)]
