@@ -18,7 +18,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from addon_scenes import plane, square_over_desk  # noqa: E402
+from addon_scenes import square_over_desk  # noqa: E402
 from test_addon_scene import luminaire  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
