@@ -4,7 +4,11 @@ A computation (a Job) has three phases, so that Cancel or an error leaves the sc
 
     gather(context)  -> Inputs     read the scene (bpy -> numpy), check everything, change nothing
     solve(inputs)    -> Outcome    a generator: the solver in chunks, the escape efficiency, the
-                                   lightmaps; numpy only, yields (fraction, status) as it goes
+                                   lightmaps; numpy only, yields (fraction, status) as it goes.
+                                   One lamp, no grid, Interreflections off: the direct solver
+                                   (solver.irradiance_steps, with the tolerance); otherwise the
+                                   scene radiosity (solver.scene_steps: several lamps, grids,
+                                   every surface blocking and reflecting, the energy balance)
     results.apply()                write the files, then the attributes and result copies
 
 The panel's button steps the Job from a modal timer, about TICK_S of work per tick, so Blender

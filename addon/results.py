@@ -12,8 +12,11 @@ Where the attributes go. Values are computed at patch centroids (what the CSV an
   A rerun replaces the copy's mesh; the user's mesh is never touched.
 
 Either way face i of the result mesh is patch i, which is row i of the receiver's CSV.
-`<name>` is `illuminance_lux` or `irradiance_w_m2`; the FLOAT_COLOR POINT attribute
-COLOUR_ATTRIBUTE holds the false colour of `<name>`.
+`<name>` is `illuminance_lux` or `irradiance_w_m2` (the total), with the same pair for its parts,
+`illuminance_direct_lux` / `illuminance_indirect_lux` (or `irradiance_direct_w_m2` /
+`irradiance_indirect_w_m2`; indirect is 0 in a direct solve); the FLOAT_COLOR POINT attribute
+COLOUR_ATTRIBUTE holds the false colour of `<name>`. A grid object gets the three POINT
+attributes (no `_face`) on its own vertices.
 """
 from __future__ import annotations
 
