@@ -263,8 +263,8 @@ def mc_reference(scene, paths, seed=3):
 
 
 def test_every_rho_zero_gives_the_direct_numbers_exactly():
-    sc = room_scene(rho=(0, 0, 0), table_rho=0.0)
-    r = solve_scene(sc, SolveSettings(method="hemicube", lamp_samples=32))
+    sc = room_scene(rho=(0, 0, 0), table_rho=0.0, patch=0.8)
+    r = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=32))
     assert "skipped" in r.decisions["indirect"] and r.iterations == 0
     lamp = sc.objects[0]
     occ = [o.mesh for o in sc.objects if o.name in r.decisions["emitters"]["Lamp0"]["occluders"]]
@@ -272,22 +272,23 @@ def test_every_rho_zero_gives_the_direct_numbers_exactly():
     d = r.decisions["offset_m"]
     for rec in r.receivers + r.grids:
         ref = compute_irradiance(lamp.mesh, rec.points + d * rec.normals, rec.normals, flux_lm=1000.0,
-                                 occluders=occ, method="hemicube")
+                                 occluders=occ, method="hemicube", resolution=64)
         np.testing.assert_array_equal(rec.e_direct, ref.irradiance)
         np.testing.assert_array_equal(rec.e, ref.irradiance)
         assert not rec.e_indirect.any()
     # indirect = false ignores the reflectances: the same numbers
-    r2 = solve_scene(room_scene(), SolveSettings(method="hemicube", lamp_samples=32, indirect=False))
+    r2 = solve_scene(room_scene(patch=0.8), SolveSettings(method="hemicube", resolution=64, lamp_samples=32,
+                                                          indirect=False))
     for a, b in zip(r.receivers + r.grids, r2.receivers + r2.grids):
         np.testing.assert_array_equal(a.e, b.e)
 
 
 def test_two_lamps_give_the_sum_of_each_alone():
     st = SolveSettings(method="hemicube", resolution=64, lamp_samples=16)
-    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8), st)
+    both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=1.0), st)
     singles = []
     for k in (0, 1):
-        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=0.8)
+        sc = room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=1.0)
         other = sc.objects[1 - k]
         other.role, other.flux_lm = "occluder", None  # the other lamp still blocks and absorbs
         singles.append(solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16)))
@@ -405,7 +406,8 @@ def test_memory_budget_streams_rows_with_the_same_answer():
                                                          memory_budget_bytes=0))
     assert b.decisions["exchange"]["rows_stored"] == 0 and a.decisions["exchange"]["rows_recomputed_per_iteration"] == 0
     for x, y in zip(a.receivers + a.grids, b.receivers + b.grids):
-        np.testing.assert_allclose(x.e, y.e, rtol=1e-8)  # the same rows summed in another order
+        # the same rows, but stored (float32) or recomputed (float64) in the final gather
+        np.testing.assert_allclose(x.e, y.e, rtol=1e-6)
     assert a.iterations == b.iterations
 
 
@@ -435,3 +437,24 @@ def test_cancel_and_bad_input():
         solve_scene(sc)
     with pytest.raises(SolverError, match="tolerance"):
         solve_scene(room_scene(), SolveSettings(tolerance=0))
+
+
+def test_light_on_a_back_side_is_absorbed_there():
+    """A one-sided shade (front facing the floor) under a downward panel: the lamp's light strikes
+    its back side, which neither reflects nor reports it but absorbs it; the balance must still
+    close (to the centroid error) and the shade must not reflect that light."""
+    v = np.array([[0.5, 0.5, 2.2], [1.5, 0.5, 2.2], [1.5, 1.5, 2.2], [0.5, 1.5, 2.2]])
+    lamp = Mesh(v, np.array([[0, 2, 1], [0, 3, 2]]), None, "Lamp")
+    s = np.array([[0.0, 0.0, 1.8], [2.0, 0.0, 1.8], [2.0, 2.0, 1.8], [0.0, 2.0, 1.8]])
+    shade = Mesh(s, np.array([[0, 2, 1], [0, 3, 2]]), None, "Shade")  # normal -z: back faces the lamp
+    f = np.array([[-3.0, -3, 0], [5, -3, 0], [5, 5, 0], [-3, 5, 0]])
+    floor = Mesh(f, np.array([[0, 1, 2], [0, 2, 3]]), None, "Floor")
+    sc = Scene([SceneObject("Lamp", lamp, "emitter", flux_w=100.0),
+                SceneObject("Shade", shade, "occluder", reflectance=0.5, patch_size_m=0.5),
+                SceneObject("Floor", floor, "receiver", patch_size_m=1.0)])
+    r = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=0))
+    # the 2 x 2 m shade 0.4 m below a 1 x 1 m panel catches most of its light, on its back
+    assert r.absorbed_flux["Shade"] > 50.0
+    assert r.decisions["balance"]["reflected_first_bounce"] == pytest.approx(0.0, abs=1e-9)
+    assert abs(r.balance_error) < 0.01 * 100.0
+    assert balance_sum(r) == pytest.approx(100.0, rel=1e-12)
