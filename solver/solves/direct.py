@@ -99,7 +99,25 @@ def _welded(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return verts, inv.reshape(-1, 3)
 
 
+_HEAP_READY = False
+
+
+def _large_blocks_from_the_heap():
+    """Free one 24 MB block, once. glibc's malloc serves blocks above M_MMAP_THRESHOLD by mmap, each
+    page zeroed on first touch, and raises the threshold to the size of a freed mmapped block (up to
+    32 MB; mallopt(3), "dynamic mmap threshold"). The rasteriser's temporaries are 0.1 to 10 MB: with
+    the threshold left at its 128 kB start they cost 30 to 50 % more time (measured: the same
+    projected_form_factors call 17 ms against 11 ms on the spiral; the old convexity test freed such
+    a block by accident). Elsewhere this is a no-op."""
+    global _HEAP_READY
+    if not _HEAP_READY:
+        block = np.empty(3 << 20)  # 24 MB: glibc adjusts only for blocks up to 32 MB
+        del block
+        _HEAP_READY = True
+
+
 def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> SceneContext:
+    _large_blocks_from_the_heap()
     centre_w, radius = bounding_sphere(emitter.vertices)
     if emitter_patch_size_m is None:
         verts, tri = emitter.vertices - centre_w, emitter.triangles
@@ -240,11 +258,16 @@ def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, t
                      near_resolution=None, estimate_error=False):
     """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto without a
     resolution, or focused / hemicube with a tolerance and no resolution: accuracy.choose_resolution
-    (default tolerance accuracy.DEFAULT_TOLERANCE for auto). Otherwise plan()'s fixed settings, with
+    (default tolerance accuracy.DEFAULT_TOLERANCE for auto without occluders). Otherwise plan()'s
+    fixed settings, with
     an estimate when estimate_error is True. The command line calls this once in the parent so
     that every worker process runs the same settings."""
     from . import accuracy
-    chooses = resolution is None and (method == "auto" or (tolerance is not None and method in ("focused", "hemicube")))
+    # with occluders and no tolerance asked for, auto keeps its fixed settings (focused 48, hemicube
+    # 96 near the lamp): a pilot would let an occluder that hides nothing change the resolution
+    chooses = resolution is None and (
+        (method == "auto" and (tolerance is not None or n_occluders == 0))
+        or (tolerance is not None and method in ("focused", "hemicube")))
     if chooses:
         tol = accuracy.DEFAULT_TOLERANCE if tolerance is None else tolerance
         method_used, res, est, decisions = accuracy.choose_resolution(
