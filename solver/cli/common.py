@@ -124,7 +124,7 @@ def add_tolerance(p, default=0.005):
 
 def add_common(p, methods, default_method):
     """Options of every command that reads one emitter."""
-    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj or .ply)")
+    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj, .ply, .stl or .3ds)")
     p.add_argument("--method", choices=methods, metavar="METHOD",
                    help=f"form factor method: {', '.join(methods)}")
     p.add_argument("--resolution", type=resolution_arg, metavar="N",

@@ -41,8 +41,8 @@ def add_parser(sub):
     flux.add_argument("--flux-w", type=positive_float, metavar="F", help="lamp flux in watts (result in W/m2)")
     flux.add_argument("--exitance-w-m2", type=positive_float, metavar="M",
                       help="uniform emitter exitance in W/m2 (with 1, E is the form factor)")
-    irr.add_argument("--receivers", required=True, metavar="POINTS.csv|MESH.obj|MESH.ply",
-                     help="points CSV (x,y,z,nx,ny,nz) or a receiver mesh")
+    irr.add_argument("--receivers", required=True, metavar="POINTS.csv|MESH",
+                     help="points CSV (x,y,z,nx,ny,nz) or a receiver mesh (.obj, .ply, .stl, .3ds)")
     irr.add_argument("--occluder", action="append", default=[], metavar="MESH.obj",
                      help="an opaque mesh that casts shadows (repeatable)")
     irr.add_argument("--patch-size", type=positive_float, metavar="METRES",

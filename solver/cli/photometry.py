@@ -31,7 +31,7 @@ def add_parser(sub):
     p = sub.add_parser("photometry", help="far-field intensity table (IES, EULUMDAT) of a lamp",
                        description="Type C intensity distribution of an emitter (with occluders) from "
                                    "orthographic z-buffered views; IES LM-63-2019 and EULUMDAT files.")
-    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj or .ply)")
+    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj, .ply, .stl or .3ds)")
     flux = p.add_mutually_exclusive_group(required=True)
     flux.add_argument("--flux-lm", type=positive_float, metavar="F", help="lamp flux in lumens (table in cd)")
     flux.add_argument("--flux-w", type=positive_float, metavar="F", help="lamp flux in watts (table in W/sr)")
