@@ -14,7 +14,7 @@ A sweep file (TOML) names a lamp family and what to measure:
     receivers = "desk_points.csv"       # points CSV, relative to the sweep file
     irradiance = {method = "auto"}      # optional: the irradiance command's method / resolution
     photometry = true                   # or a table: {c_step_deg, gamma_step_deg, resolution, symmetry}
-    tolerance = 0.005                   # only where the solver has a tolerance setting
+    tolerance = 0.005                   # escape and irradiance (default 0.005, the commands')
 
 Every variant computes what `escape` (compute_escape: hemicube, 1000 patches sampled with the fixed
 seed) and `irradiance` (compute_irradiance, method auto) compute with their defaults, on exactly the
@@ -59,6 +59,7 @@ from .formats.meshio import MESH_SUFFIXES, UNITS, atomic_write, read_mesh_report
     result_csv_text, write_obj
 from .mesh import orientation
 from .solves.direct import METHODS, RESOLUTION_RANGE, compute_irradiance
+from .solves.accuracy import DEFAULT_TOLERANCE
 from .solves.escape import ESCAPE_METHODS, compute_escape
 from .stats import summary
 
@@ -278,12 +279,11 @@ def _measure(path, measure: dict, unit: str) -> tuple[dict, np.ndarray | None, n
                                  PHOTOMETRY_DEFAULTS, checks["photometry"])
     if out["photometry"] and not photometry_available():
         raise _err(path, "[measure] photometry: photometry is not available in this build")
-    out["tolerance"] = None
+    # the escape and irradiance commands' default (--tolerance 0.005), so that a variant computes
+    # what those commands compute; photometry has no tolerance setting (nor has its command)
+    out["tolerance"] = DEFAULT_TOLERANCE
     if "tolerance" in measure:
         out["tolerance"] = float(_number(path, "[measure] tolerance", measure["tolerance"], positive=True))
-        if not tolerance_available(out):
-            raise _err(path, "[measure] tolerance: not available in this build (the solver has no "
-                             "tolerance setting yet); remove it")
     if not (out["escape"] or out["receivers"] or out["photometry"]):
         raise _err(path, "[measure]: nothing to measure; set escape = true, receivers = \"POINTS.csv\" "
                          "or photometry = true")
@@ -296,15 +296,6 @@ def photometry_available() -> bool:
 
 def _accepts(fn, name: str) -> bool:
     return name in inspect.signature(fn).parameters
-
-
-def tolerance_available(measure: dict) -> bool:
-    fns = [compute_escape] if measure["escape"] else []
-    if measure["receivers"]:
-        fns.append(compute_irradiance)
-    if measure["photometry"]:
-        fns.append(_photometry_fn())
-    return all(_accepts(fn, "tolerance") for fn in fns)
 
 
 def _photometry_fn():
@@ -413,8 +404,9 @@ def _photometry(emitter, measure: dict, label: str):
     defaults; the IES file (LM-63-2019, absolute photometry) when formats/ies.py is there."""
     opts = measure["photometry"]
     flux = {"flux_lm" if measure["flux_unit"] == "lm" else "flux_w": measure["flux"]}
-    extra = {} if measure["tolerance"] is None else {"tolerance": measure["tolerance"]}
-    r = _photometry_fn()(emitter, c_step_deg=opts["c_step_deg"], gamma_step_deg=opts["gamma_step_deg"],
+    fn = _photometry_fn()
+    extra = {"tolerance": measure["tolerance"]} if _accepts(fn, "tolerance") else {}
+    r = fn(emitter, c_step_deg=opts["c_step_deg"], gamma_step_deg=opts["gamma_step_deg"],
                          resolution=opts["resolution"], symmetry=opts["symmetry"], **flux, **extra)
     beam = getattr(r, "beam_angle_deg", None)
     doc = {"flux_out": float(r.flux_out), "efficiency": float(r.efficiency),

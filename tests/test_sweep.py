@@ -89,9 +89,9 @@ def reference(kwargs: dict, folder: Path, escape=ESCAPE, points_csv=None):
     write_obj(obj, spiral_cfl(**kwargs))
     mesh = read_mesh(obj)
     esc = compute_escape(mesh, method="hemicube", resolution=escape.get("resolution"),
-                         max_samples=escape.get("max_samples", 1000))
+                         max_samples=escape.get("max_samples", 1000), tolerance=0.005)
     pts, nrm = read_points_csv(points_csv)
-    irr = compute_irradiance(mesh, pts, nrm, flux_lm=900.0)
+    irr = compute_irradiance(mesh, pts, nrm, flux_lm=900.0, tolerance=0.005)
     return obj.read_bytes(), esc, irr
 
 
@@ -396,14 +396,12 @@ def test_bad_sweep_file(tmp_path, capsys, text, message):
 
 
 @needs_dask
-@pytest.mark.parametrize("key,value", [("photometry", "true"), ("tolerance", "0.005")])
+@pytest.mark.parametrize("key,value", [("photometry", "true")])
 def test_missing_features_are_refused_up_front(tmp_path, capsys, key, value):
     from solver import sweep as engine
     from solver.cli import main
     if key == "photometry" and engine.photometry_available():
         pytest.skip("photometry is available in this build")
-    if key == "tolerance" and all(engine._accepts(f, "tolerance") for f in (compute_escape, compute_irradiance)):
-        pytest.skip("the solver has a tolerance setting in this build")
     path = write_sweep(tmp_path, sweep_text() + f"{key} = {value}\n")
     assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
@@ -501,6 +499,7 @@ def test_defaults_are_the_commands_defaults(tmp_path):
                                  "max_samples": esc.max_samples, "patch_size_m": esc.patch_size}
     assert measure["irradiance"] == {"method": irr.method, "resolution": irr.resolution}
     assert measure["flux"] == 900.0 and measure["flux_unit"] == "lm"
+    assert measure["tolerance"] == esc.tolerance == irr.tolerance == 0.005
 
 
 def test_results_and_plot_from_what_has_finished(tmp_path, monkeypatch):
