@@ -459,12 +459,8 @@ class HEMILUX_OT_set_roles(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class HEMILUX_OT_compute(bpy.types.Operator):
-    """Compute the illuminance the lamp casts on the receivers (Esc cancels)"""
-
-    bl_idname = "hemilux.compute"
-    bl_label = "Compute Illuminance"
-    bl_options = {"REGISTER", "UNDO"}
+class _WhenIdle:
+    """poll for the operators that compute: not while a computation is running."""
 
     @classmethod
     def poll(cls, context):
@@ -472,6 +468,14 @@ class HEMILUX_OT_compute(bpy.types.Operator):
             cls.poll_message_set("A computation is running")
             return False
         return context.scene is not None
+
+
+class HEMILUX_OT_compute(_WhenIdle, bpy.types.Operator):
+    """Compute the illuminance the lamp casts on the receivers (Esc cancels)"""
+
+    bl_idname = "hemilux.compute"
+    bl_label = "Compute Illuminance"
+    bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
         try:
@@ -647,20 +651,13 @@ def export_photometry(context) -> tuple:
     return doc, files, warnings
 
 
-class HEMILUX_OT_export_photometry(bpy.types.Operator):
+class HEMILUX_OT_export_photometry(_WhenIdle, bpy.types.Operator):
     """Write the emitter's intensity distribution (with the occluders around it) as IES, LDT, a
     polar plot PNG and JSON into the output folder (Type C in world axes: gamma 0 = -Z, C0 = +X)"""
 
     bl_idname = "hemilux.export_photometry"
     bl_label = "Export Photometry"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if context.window_manager.hemilux.running:
-            cls.poll_message_set("A computation is running")
-            return False
-        return context.scene is not None
 
     def execute(self, context):
         try:
