@@ -490,7 +490,11 @@ def _scene_steps(scene, settings, workers, runner):
         k_all = len(lp)
         idx = np.arange(k_all)
         if settings.lamp_samples and settings.lamp_samples < k_all:
-            idx = np.sort(np.random.default_rng(SEED).choice(k_all, size=settings.lamp_samples, replace=False))
+            # a sample of its own per emitter (seed and emitter index), so that the emitters' sampling
+            # errors are independent and their variances add (identical lamps drawn with one seed
+            # erred together: 69 lm of 1800 on the office where the summed standard error said 26)
+            rng = np.random.default_rng([SEED, int(e)])
+            idx = np.sort(rng.choice(k_all, size=settings.lamp_samples, replace=False))
         _, lrad = bounding_sphere(o.mesh.vertices)
         pts = lp.centroids[idx] + OFFSET_REL * lrad * lp.normals[idx]
         b = _split(len(idx), workers)
