@@ -27,17 +27,10 @@ sys.path.insert(0, str(HERE.parent))
 
 from solver.formats.meshio import read_mesh, write_obj, write_text_atomic  # noqa: E402
 from solver.lamps import merge_meshes  # noqa: E402
+from solver.lamps import box  # noqa: E402
 from solver.mesh import Mesh  # noqa: E402
 
 
-def box(lo, hi, inward=False, name="box") -> Mesh:
-    """A closed axis-aligned box of 12 triangles, normals outward (inward for a room)."""
-    (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
-    quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
-    t = np.array([tri for q in quads for tri in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])])
-    return Mesh(v, np.ascontiguousarray(t[:, ::-1] if inward else t), None, name)
 
 
 def room_parts(size):

@@ -420,6 +420,17 @@ def ballast_housing(bottom_z_m: float, *, bottom_radius_m: float = 0.025, top_ra
     return Mesh(verts, np.concatenate([side, caps]).astype(np.int64), None, name)
 
 
+def box(lo, hi, inward: bool = False, name: str = "box") -> Mesh:
+    """A closed axis-aligned box [lo, hi] (metres) of 12 triangles, normals outward, or inward for
+    a room seen from inside."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
+    quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
+    t = np.array([tri for q in quads for tri in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])])
+    return Mesh(v, np.ascontiguousarray(t[:, ::-1] if inward else t), None, name)
+
+
 def desk(width_m: float = 1.0, depth_m: float = 0.6, z_m: float = -0.5, *, centre_xy=(0.0, 0.0),
          quads=(2, 2), name: str = "desk") -> Mesh:
     """A horizontal receiver rectangle (width along x, depth along y) at height z_m, normal +z, cut

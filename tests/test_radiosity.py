@@ -25,18 +25,12 @@ from solver.errors import Cancelled, SolverError
 from solver.mesh import Mesh, make_patches
 from solver.scene import Grid, Scene, SceneObject, SolveSettings
 from solver.solves import radiosity as R
+from solver.lamps import box
 from solver.solves.radiosity import solve_scene
 
 from path_tracer import Scene as MCScene
 
 
-def box(lo, hi, inward=False, name="box"):
-    (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
-    quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
-    t = np.array([tri for q in quads for tri in ([q[0], q[1], q[2]], [q[0], q[2], q[3]])])
-    return Mesh(v, np.ascontiguousarray(t[:, ::-1] if inward else t), None, name)
 
 
 def icosphere(radius, subdiv, inward=False, name="sphere"):

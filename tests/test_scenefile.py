@@ -10,7 +10,7 @@ from solver.formats.meshio import write_obj
 from solver.formats.scenefile import read_scene_file
 from solver.scene import winding_numbers
 
-from test_radiosity import box
+from solver.lamps import box
 
 
 @pytest.fixture()
