@@ -38,7 +38,6 @@ TICK_S = 0.03          # seconds of solver work per timer tick (at least one chu
 TIMER_S = 0.01         # timer interval
 SOLVE_SHARE = 0.97     # of the progress bar for the solver; the lightmaps get the rest
 ESCAPE_SHARE = 0.2     # of the progress bar for the escape efficiency, when it is computed
-SCENE_DIRECT_TOLERANCE = DEFAULT_TOLERANCE  # what auto aims at in a scene solve's direct stage
 
 
 @dataclass
@@ -197,12 +196,6 @@ def gather(context) -> Inputs:
     for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
         item.file_stem = stem
     scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections)
-    if scene_solve and abs(s.tolerance - SCENE_DIRECT_TOLERANCE) > 1e-9 and not s.resolution:
-        # solver.SolveSettings has no direct-stage tolerance: its auto runs at the default
-        warnings.append(f"tolerance {s.tolerance:g}: a scene solve (several lamps, grids or "
-                        f"interreflections) picks its direct-light resolution for the default "
-                        f"{SCENE_DIRECT_TOLERANCE:g} and reports no error estimate; set a "
-                        f"resolution by hand for more accuracy")
     return Inputs(
         emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
         occluder_reflectances=[scene_io.reflectance_of(o) for o in occluders],
@@ -239,8 +232,10 @@ def solver_scene(inp: Inputs):
 
 
 def solve_settings(inp: Inputs):
+    # the panel's tolerance is the direct stage's target error (SolveSettings.accuracy); with a
+    # resolution set by hand it is only estimated
     return solver.SolveSettings(method=inp.method, resolution=inp.resolution,
-                                indirect=inp.interreflections)
+                                indirect=inp.interreflections, accuracy=inp.tolerance)
 
 
 # --- solve -----------------------------------------------------------------------------------
@@ -339,7 +334,8 @@ def _solve_scene(inp: Inputs):
     values = np.concatenate([o.values for o in outs + grids])
     return dict(scene=res, receivers=outs, grids=grids, method=method, resolution=inp.resolution,
                 object_names={o.name: n for o, n in zip(scene.objects, names)},
-                decisions=dict(res.decisions), all_values=values)
+                decisions=dict(res.decisions), all_values=values,
+                error_estimate=dict(res.error_estimate, method=res.error_estimate.get("how", "")))
 
 
 def solve(inp: Inputs):

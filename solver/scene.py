@@ -4,7 +4,12 @@
                                reflectance=0.0, patch_size_m=None), ...],
           grids=[Grid(name, points, normals), ...])
     SolveSettings(method="auto", resolution=None, indirect=True, tolerance=1e-3,
-                  max_iterations=100, exchange_resolution=None, lamp_samples=256)
+                  max_iterations=100, exchange_resolution=None, lamp_samples=256, accuracy=None)
+
+tolerance is the radiosity stopping rule (unshot flux over emitted); accuracy is the direct stage's
+target relative RMS error (compute_irradiance's tolerance: auto picks the resolution per lamp and
+the summary carries the estimate; None keeps the fixed settings, auto = focused 48, and still
+estimates their error). The scene command passes --tolerance (default 0.005) as accuracy.
 
 Roles (issue 9): an "emitter" emits its flux uniformly over its surface (exitance = flux / area, as
 compute_irradiance); a "receiver" reports E per patch; an "occluder" takes part (blocks, reflects,
@@ -90,6 +95,7 @@ class SolveSettings:
     exchange_resolution: int | None = None  # patch-to-patch hemicube (None: EXCHANGE_RESOLUTION)
     lamp_samples: int = 256         # lamp patches for the lamp-side balance (0: every patch)
     memory_budget_bytes: int = 1 << 30  # stored form-factor rows; beyond it rows are recomputed
+    accuracy: float | None = None   # direct stage: target relative RMS error (None: fixed settings)
 
 
 def _check_number(what: str, value, lo=None, hi=None, lo_open=False, hi_open=False):

@@ -122,3 +122,42 @@ def test_grid_point_inside_a_solid(scene):
     p = run(scene / "s.toml", "--out", scene / "out")
     assert p.returncode == 2 and "inside the solid 'Table'" in p.stderr
     assert not (scene / "out").exists()
+
+
+def test_tolerance_option_and_accuracy_key(scene):
+    """--tolerance is the direct stage's target error: passed to each lamp's auto (its decisions
+    carry it), reported in settings.accuracy and error_estimate; the file's [solve] accuracy is the
+    same setting, which the option overrides; [solve] tolerance stays the stopping rule."""
+    text = (scene / "s.toml").read_text().replace('method = "hemicube"\nresolution = 64\n', "")
+    (scene / "auto.toml").write_text(text.replace("[solve]\n", "[solve]\naccuracy = 0.03\n"))
+    p = run(scene / "auto.toml", "--out", scene / "a", "--workers", "1", "--quiet")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((scene / "a" / "summary.json").read_text())
+    assert doc["settings"]["accuracy"] == 0.03 and doc["settings"]["tolerance"] == 0.001
+    assert doc["decisions"]["emitters"]["Lamp"]["tolerance"] == 0.03
+    est = doc["error_estimate"]
+    assert {"rms", "max", "how", "covers", "not_covered", "indirect_share"} <= set(est)
+    assert 0 < est["rms"] <= est["max"] and 0 < est["indirect_share"] < 1
+    assert "estimated error of the direct light" in p.stdout
+    p = run(scene / "auto.toml", "--out", scene / "b", "--workers", "1", "--quiet", "--tolerance", "0.02")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((scene / "b" / "summary.json").read_text())
+    assert doc["settings"]["accuracy"] == 0.02 and doc["decisions"]["emitters"]["Lamp"]["tolerance"] == 0.02
+
+
+@pytest.mark.parametrize("args, edit, message", [
+    (("--tolerance", "0"), None, "--tolerance"),
+    (("--tolerance", "1"), None, "--tolerance"),
+    (("--tolerance", "abc"), None, "--tolerance"),
+    ((), lambda t: t.replace("[solve]\n", "[solve]\naccuracy = 0\n"), "accuracy"),
+    ((), lambda t: t.replace("[solve]\n", "[solve]\naccuracy = 1.5\n"), "accuracy"),
+    ((), lambda t: t.replace("[solve]\n", "[solve]\naccuracyy = 0.01\n"), "unknown key 'accuracyy'"),
+])
+def test_bad_tolerance_one_error_line_exit_2_nothing_written(scene, args, edit, message):
+    bad = scene / "bad.toml"
+    bad.write_text(edit((scene / "s.toml").read_text()) if edit else (scene / "s.toml").read_text())
+    p = run(bad, "--out", scene / "out", "--quiet", *args)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], p.stderr
+    assert not (scene / "out").exists()

@@ -452,3 +452,115 @@ def test_light_on_a_back_side_is_absorbed_there():
     assert r.decisions["balance"]["reflected_first_bounce"] == pytest.approx(0.0, abs=1e-9)
     assert abs(r.balance_error) < 0.01 * 100.0
     assert balance_sum(r) == pytest.approx(100.0, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 9 follow-up: the lamp's fine mesh only where its detail matters; the direct stage's accuracy
+
+
+def lamp_in_room(patch=1.0):
+    """A coarse spiral (8 around, 16 per turn: 1,520 triangles) under a reflecting ballast (rho 0.5,
+    touching it, so the lamp joins the exchange as an absorber and blocker) in a 3 x 3 x 2.5 m room."""
+    from solver.lamps import ballast_housing, spiral_cfl
+    lamp = spiral_cfl(segments_around=8, segments_per_turn=16).transformed(offset=(1.5, 1.5, 2.0))
+    top = lamp.vertices[:, 2].max()
+    ballast = ballast_housing(top - 1.5, segments=16).transformed(offset=(1.5, 1.5, 1.5))
+    sc = room_scene(lamps=(), patch=patch, table=True)
+    sc.objects[:0] = [SceneObject("Lamp", lamp, "emitter", flux_lm=900.0),
+                      SceneObject("Ballast", ballast, "occluder", reflectance=0.5)]
+    return sc
+
+
+def test_stand_in_keeps_the_answers_of_the_fine_mesh(monkeypatch):
+    """The lamp only absorbs and blocks in the exchange; far rows see a stand-in of at most 300
+    triangles. Derived tolerance: in a row that uses it, no factor to the lamp nor any factor the
+    lamp hides changes by more than f = ((r + deviation) / d)^2 (both lie in that sphere), so the
+    first redistribution moves at most 2 B, B = sum over those rows of shot flux x f (decisions
+    bound_flux), and further bounces at most 2 B / (1 - rho_max) in all: the sum over objects of
+    |absorbed change| stays within that (plus the two runs' residuals). The grid's indirect light
+    moves by the same fraction of the light reflected in all (2 B / ((1 - rho_max) x first bounce)),
+    taken as its relative tolerance."""
+    st = SolveSettings(method="hemicube", resolution=32, lamp_samples=16, exchange_resolution=32)
+    monkeypatch.setattr(R, "STANDIN_MAX_TRIANGLES", 10 ** 9)
+    fine = solve_scene(lamp_in_room(), st)
+    assert "stand_ins" not in fine.decisions["exchange"]
+    monkeypatch.setattr(R, "STANDIN_MAX_TRIANGLES", 300)
+    coarse = solve_scene(lamp_in_room(), st)
+    si = coarse.decisions["exchange"]["stand_ins"]["Lamp"]
+    assert si["triangles"] <= 300 and si["fine_triangles"] == 1520
+    assert si["rows_with_stand_in"] > 0 and si["rows_with_fine_mesh"] > 0  # the ballast's rows stay fine
+    b = si["bound_flux"]
+    rho_max = 0.7
+    moved = sum(abs(coarse.absorbed_flux[k] - fine.absorbed_flux[k]) for k in fine.absorbed_flux)
+    assert moved <= 2 * b / (1 - rho_max) + coarse.residual_flux + fine.residual_flux + 1e-9 * 900
+    first = coarse.decisions["balance"]["reflected_first_bounce"]
+    rel = 2 * b / ((1 - rho_max) * first)
+    # the bound itself is small: rows chosen for 0.001 of the first bounce; over all bounces the shot
+    # flux is at most first / (1 - rho_max), so rel <= 2 x 0.001 / (1 - rho_max)^2
+    assert rel <= 2 * 1e-3 / (1 - rho_max) ** 2
+    # grids gather with the fine mesh: only the radiosities move, by rel
+    for x, y in zip(coarse.grids, fine.grids):
+        np.testing.assert_array_equal(x.e_direct, y.e_direct)
+        np.testing.assert_allclose(x.e_indirect, y.e_indirect, rtol=rel, atol=1e-9)
+    # a receiver patch's own row (stand-in) gathers E = sum_j F_ij B_j: the factors it changes sum
+    # to at most f_i, each times at most the brightest radiosity behind the lamp, the ballast's:
+    # B <= rho (E_direct + E_indirect) <= 0.5 x 1.5 x its largest direct irradiance (its indirect
+    # light is far below half its direct: it faces the lamp at a few cm)
+    sc = lamp_in_room()
+    from solver.mesh import make_patches
+    bp = make_patches(sc.objects[1].mesh)
+    e_bal = compute_irradiance(sc.objects[0].mesh, bp.centroids + 1e-6 * bp.normals, bp.normals, flux_lm=900.0,
+                               method="hemicube", resolution=32).irradiance
+    b_max = 0.5 * 1.5 * e_bal.max()
+    c = R.stand_in(sc.objects[0].mesh, 300)
+    for x, y in zip(coarse.receivers, fine.receivers):
+        np.testing.assert_array_equal(x.e_direct, y.e_direct)
+        f = R.sphere_factors(x.points, x.normals, c["centre"], c["radius"])
+        assert (np.abs(x.e_indirect - y.e_indirect) <= f * b_max + rel * y.e_indirect + 1e-9).all()
+
+
+def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
+    """Points whose cone to the lamp's bounding sphere misses an occluder's bounding sphere run
+    without it: the same numbers as compute_irradiance with every occluder (only the rounding of a
+    different chunking: 1e-12)."""
+    from solver.lamps import spiral_cfl
+    lamps = [spiral_cfl(segments_around=8, segments_per_turn=16).transformed(offset=(x, 1.5, 2.0))
+             for x in (0.9, 2.1)]
+    sc = room_scene(lamps=(), patch=1.0, table=True)
+    sc.objects[:0] = [SceneObject(f"L{k}", m, "emitter", flux_lm=900.0) for k, m in enumerate(lamps)]
+    r = solve_scene(sc, SolveSettings(method="focused", resolution=32, indirect=False))
+    d = r.decisions["offset_m"]
+    assert int(r.decisions["emitters"]["L0"]["occluders_skipped_per_point"].split()[0]) > 0
+    for rec in r.receivers + r.grids:
+        ref = sum(compute_irradiance(lamps[k], rec.points + d * rec.normals, rec.normals, flux_lm=900.0,
+                                     occluders=(lamps[1 - k], sc.objects[-1].mesh), method="focused",
+                                     resolution=32).irradiance for k in (0, 1))
+        np.testing.assert_allclose(rec.e_direct, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
+    """accuracy = 0.02 on two coarse spirals (no reflection: E = E_direct): against a converged
+    reference (focused 256, whose own error is about 0.02 % on the spiral, docs/benchmark.md) the
+    combined estimate sqrt(sum rms_e^2) must be at least the true RMS error and at most 3 times it
+    (issue 11's honesty rule), and max at least the true worst error."""
+    from solver.lamps import spiral_cfl
+    lamps = [spiral_cfl(segments_around=8, segments_per_turn=16).transformed(offset=(x, 1.5, 2.0))
+             for x in (0.9, 2.1)]
+    sc = room_scene(rho=(0, 0, 0), table_rho=0.0, lamps=(), patch=1.0, table=True)
+    sc.objects[:0] = [SceneObject(f"L{k}", m, "emitter", flux_lm=900.0) for k, m in enumerate(lamps)]
+    r = solve_scene(sc, SolveSettings(accuracy=0.02))
+    est = r.error_estimate
+    assert set(est["per_emitter"]) == {"L0", "L1"} and est["indirect_share"] == 0.0
+    assert r.decisions["emitters"]["L0"]["tolerance"] == 0.02
+    ref = solve_scene(sc, SolveSettings(method="focused", resolution=256))
+    e = np.concatenate([s.e for s in r.receivers + r.grids])
+    e_ref = np.concatenate([s.e for s in ref.receivers + ref.grids])
+    lit = e_ref > 1e-6 * e_ref.max()
+    err = e[lit] / e_ref[lit] - 1
+    true_rms = float(np.sqrt(np.mean(err ** 2)))
+    assert true_rms <= est["rms"] <= 3 * true_rms, (true_rms, est)
+    assert np.abs(err).max() <= est["max"]
+    with pytest.raises(SolverError, match="accuracy"):
+        solve_scene(sc, SolveSettings(accuracy=0.0))
+    with pytest.raises(SolverError, match="accuracy"):
+        solve_scene(sc, SolveSettings(accuracy=1.0))

@@ -1,12 +1,15 @@
-"""`python -m solver scene SCENE.toml --out DIR [--workers N] [--quiet]`: a whole scene with
-interreflections (solves/radiosity.py; the file format is formats/scenefile.py).
+"""`python -m solver scene SCENE.toml --out DIR [--tolerance REL] [--workers N] [--quiet]`: a whole
+scene with interreflections (solves/radiosity.py; the file format is formats/scenefile.py).
 
 Writes DIR/<name>.csv for every receiver (one row per patch centroid) and grid (one row per
 point), header x,y,z,nx,ny,nz,E,E_direct,E_indirect (metres; lux when the emitters are given in
 lm, else W/m2), and DIR/summary.json: unit, flux_unit, emitted_flux, absorbed_flux (object ->
 flux), escaped_flux, residual_flux, balance_error, balance_standard_error, iterations, converged,
 light_output_ratio, escaped_over_emitted, seconds, decisions, receivers and grids (each name,
-min, mean, max, u0, ud; receivers also area and flux_received), patches, settings, inputs.
+min, mean, max, u0, ud; receivers also area and flux_received), patches, error_estimate (rms,
+max relative, how, what it covers and not: radiosity.combine_estimates), settings, inputs.
+--tolerance REL is the direct stage's target relative RMS error (the scene file's [solve] accuracy;
+the option overrides it; default 0.005); [solve] tolerance stays the radiosity stopping rule.
 Bad input: one `error:` line, exit 2, nothing written.
 """
 from __future__ import annotations
@@ -21,7 +24,8 @@ from ..errors import SolverError
 from ..formats.meshio import _format_rows
 from ..formats.scenefile import read_scene_file
 from ..solves.radiosity import check_settings, solve_scene
-from .common import Console, check_outputs, json_writer, text_writer, workers_arg, write_outputs
+from ..solves.accuracy import DEFAULT_TOLERANCE
+from .common import Console, check_outputs, json_writer, text_writer, tolerance_arg, workers_arg, write_outputs
 
 NAME = "scene"
 HEADER = "x,y,z,nx,ny,nz,E,E_direct,E_indirect"
@@ -34,6 +38,10 @@ def add_parser(sub):
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--workers", type=workers_arg, default=os.cpu_count() or 1, metavar="N",
                    help="processes (default: all cores)")
+    p.add_argument("--tolerance", type=tolerance_arg, default=None, metavar="REL",
+                   help=f"target relative RMS error of the direct light (default: the scene file's [solve] "
+                        f"accuracy, else {DEFAULT_TOLERANCE:g}); auto picks each lamp's resolution to meet it. "
+                        "Not the file's [solve] tolerance (the radiosity stopping rule)")
     p.add_argument("--quiet", action="store_true", help="no progress or information on stderr")
 
 
@@ -69,9 +77,11 @@ def summary_doc(result, settings, info, seconds) -> dict:
         "iterations": result.iterations, "converged": result.converged,
         "light_output_ratio": result.light_output_ratio, "escaped_over_emitted": result.escaped_over_emitted,
         "patches": result.patches, "seconds": seconds, "solver_seconds": result.seconds,
+        "error_estimate": result.error_estimate,
         "decisions": result.decisions, "receivers": recs, "grids": grids,
         "settings": {k: getattr(settings, k) for k in ("method", "resolution", "indirect", "tolerance",
-                                                      "max_iterations", "exchange_resolution", "lamp_samples")},
+                                                      "max_iterations", "exchange_resolution", "lamp_samples",
+                                                      "accuracy")},
         "inputs": info,
     }
 
@@ -79,6 +89,10 @@ def summary_doc(result, settings, info, seconds) -> dict:
 def run(args, console: Console) -> int:
     scene_path = Path(args.scene)
     scene, settings, info = read_scene_file(scene_path, console)
+    if args.tolerance is not None:  # the option overrides the file's [solve] accuracy
+        settings.accuracy = args.tolerance
+    elif settings.accuracy is None:
+        settings.accuracy = DEFAULT_TOLERANCE
     check_settings(settings)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -112,6 +126,11 @@ def run(args, console: Console) -> int:
     print(f"emitted {result.emitted_flux:.6g} {fu} = absorbed {sum(result.absorbed_flux.values()):.6g} "
           f"+ escaped {result.escaped_flux:.4g} + residual {result.residual_flux:.4g} "
           f"+ balance error {result.balance_error:.3g}; {result.iterations} iterations, {seconds:.2f} s")
+    est = result.error_estimate
+    if est.get("rms") is not None:
+        print(f"estimated error of the direct light: RMS {100 * est['rms']:.2g} %, max {100 * est['max']:.2g} % "
+              f"(tolerance {100 * settings.accuracy:g} %); indirect ({100 * est['indirect_share']:.0f} % of E) "
+              f"not estimated")
     if result.escaped_flux > 0 and result.escaped_over_emitted > 0.01:
         print(f"light output ratio: {result.light_output_ratio:.4f}")
     return 0

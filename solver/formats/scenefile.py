@@ -9,6 +9,8 @@
     max_iterations = 100       # cap on shooting iterations
     exchange_resolution = 0    # patch-to-patch hemicube; 0: the default (radiosity.EXCHANGE_RESOLUTION)
     lamp_samples = 256         # lamp patches sampled for the lamp side of the balance; 0: all
+    accuracy = 0.005           # direct stage: target relative RMS error (as the irradiance command's
+                               # --tolerance); absent: the command's --tolerance or its default 0.005
     [[object]]
     name = "Lamp"
     mesh = "lamp.obj"          # OBJ or PLY, path relative to this file
@@ -21,7 +23,9 @@
     points = "grid.csv"        # header x,y,z,nx,ny,nz, relative to this file
 
 Unknown keys, wrong types, missing files and everything validate_scene refuses raise SolverError
-naming the file and the key. patch_size is in metres whatever `unit` says (as --patch-size).
+naming the file and the key. `tolerance` is the radiosity stopping rule (unshot flux), `accuracy`
+the direct stage's target error (solves/accuracy.py); the scene command's --tolerance overrides
+`accuracy`. patch_size is in metres whatever `unit` says (as --patch-size).
 """
 from __future__ import annotations
 
@@ -34,7 +38,7 @@ from .meshio import UNITS, read_mesh_report, read_points_csv
 
 TOP_KEYS = {"unit", "solve", "object", "grid"}
 SOLVE_KEYS = {"method": str, "resolution": int, "indirect": bool, "tolerance": float,
-              "max_iterations": int, "exchange_resolution": int, "lamp_samples": int}
+              "max_iterations": int, "exchange_resolution": int, "lamp_samples": int, "accuracy": float}
 OBJECT_KEYS = {"name": str, "mesh": str, "role": str, "flux_lm": float, "flux_w": float,
                "exitance_w_m2": float, "reflectance": float, "patch_size": float}
 GRID_KEYS = {"name": str, "points": str}

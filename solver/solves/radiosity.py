@@ -60,13 +60,18 @@ from ..formfactors.views import hemicube_flat, hemicube_near, hemicube_views, vi
 from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geometry
 from ..scene import Scene, SolveSettings, validate_scene
 from ..stats import summary
-from .direct import METHODS, RESOLUTION_RANGE, SceneContext, compute_irradiance
+from .accuracy import TOLERANCE_RANGE
+from .direct import METHODS, RESOLUTION_RANGE, SceneContext, build_context, compute_irradiance, resolve_accuracy
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
 LAMP_RESOLUTION = 64  # lamp-side hemicubes (self, objects, escaped); docs/radiosity.md: F_self at 64 vs 128
 OFFSET_REL = 1e-6  # result points offset along their normal, in scene bounding-sphere radii
 PAIR_BUDGET = 100_000  # (view, triangle) pairs per rasterised chunk
 SEED = 20130519
+# a lamp that only absorbs and blocks in the exchange gets a coarse stand-in of at most this many
+# triangles (vertex clustering, cells of bounding radius / k for the k tried) in the rows far from it
+STANDIN_MAX_TRIANGLES = 1024
+STANDIN_CELLS = (4, 6, 8, 12, 16, 24, 32)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -104,6 +109,7 @@ class SceneResult:
     decisions: dict = field(default_factory=dict)
     seconds: float = 0.0
     patches: int = 0
+    error_estimate: dict = field(default_factory=dict)  # {rms, max, how, per_emitter, ...}: combine_estimates
 
 
 def check_settings(s: SolveSettings) -> SolveSettings:
@@ -125,6 +131,13 @@ def check_settings(s: SolveSettings) -> SolveSettings:
     t = s.tolerance
     if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t < 1:
         raise SolverError(f"tolerance must be a number in (0, 1), got {t!r}")
+    a = s.accuracy
+    if a is not None:
+        lo_a, hi_a = TOLERANCE_RANGE
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not lo_a <= a <= hi_a:
+            raise SolverError(f"accuracy must be a relative RMS error in {lo_a:g}..{hi_a:g} (0.005 = 0.5 %), "
+                              f"got {a!r}")
+        s.accuracy = float(a)
     for what, low in (("max_iterations", 1), ("lamp_samples", 0), ("memory_budget_bytes", 0)):
         v = getattr(s, what)
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
@@ -221,13 +234,15 @@ def _chunk(t: int, analytic: bool) -> int:
 def rows_job(job):
     """A block of rows as sparse arrays: (data float32, cols int32, lengths, rowsum float64 of the
     stored float32 values, back per object (R, n_obj), sky (R,))."""
-    points, normals, ctx, cull, obj, n_obj, n, analytic = job
+    points, normals, ctx, cull, obj, n_obj, n, analytic = job[:8]
+    col_map = job[8] if len(job) > 8 else None  # target triangle -> exchange patch (stand-ins)
     parts = []
     size = _chunk(ctx.n_emit, analytic)
     for s in range(0, len(points), size):
         f, back = _rows(points[s:s + size], normals[s:s + size], ctx, cull, obj, n_obj, n, analytic)
         rr, cc = np.nonzero(f)
         data = f[rr, cc].astype(np.float32)
+        cc = cc if col_map is None else col_map[cc]
         lengths = np.bincount(rr, minlength=len(f))
         rowsum = np.bincount(rr, weights=data.astype(np.float64), minlength=len(f))
         sky = 1.0 - rowsum - back.sum(1)
@@ -244,6 +259,58 @@ def gather_job(job):
         f, _ = _rows(points[s:s + size], normals[s:s + size], ctx, cull, obj, n_obj, n, analytic)
         out[s:s + size] = f @ b
     return out
+
+
+def cone_mask(points, c_lamp, r_lamp, c_occ, r_occ) -> np.ndarray:
+    """(P,) True where the sphere (c_occ, r_occ) may cover part of the sphere (c_lamp, r_lamp) seen
+    from the point: the angle between their centres is at most the sum of their angular radii
+    asin(r / d), and the occluder's sphere is not wholly beyond the lamp's. Conservative (1e-9 rad
+    of slack); a point inside either sphere is True."""
+    a, b = c_lamp[None, :] - points, c_occ[None, :] - points
+    da, db = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+    inside = (da <= r_lamp) | (db <= r_occ)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.clip(np.einsum("pi,pi->p", a, b) / (da * db), -1.0, 1.0)
+        half = np.arcsin(np.minimum(1.0, r_lamp / da)) + np.arcsin(np.minimum(1.0, r_occ / db))
+    return inside | ((np.arccos(cos) <= half + 1e-9) & (db - r_occ <= da + r_lamp))
+
+
+def _direct_settings(o, occluders, points, normals, settings):
+    """(kwargs for direct_job, error estimate, decisions) of one emitter: method, resolution and
+    error estimate resolved once over all points (settings.accuracy: the target relative RMS error;
+    None: the fixed settings, not estimated; direct.resolve_accuracy, as the irradiance command), so
+    that every block and occluder group runs the same settings."""
+    if not len(points):
+        return dict(_flux_kwargs(o), method=settings.method, resolution=settings.resolution), \
+            {"rms": 0.0, "max": 0.0, "method": "no points"}, {}
+    ctx = build_context(o.mesh, occluders)
+    method, res, near_res, est, chosen = resolve_accuracy(
+        ctx, points, normals, len(occluders), settings.method, settings.resolution, None, settings.accuracy)
+    kw = dict(_flux_kwargs(o), method=method, resolution=res, near_resolution=near_res, error_estimate=est)
+    return kw, est, dict(chosen)
+
+
+def _direct_jobs(o, occluders, points, normals, kw, workers):
+    """direct_job jobs for one emitter: the points grouped by which occluders may cover the lamp from
+    them (cone_mask; the others are left out of their jobs, which changes no pixel of the lamp), each
+    group cut into blocks. Returns (jobs, the point indices of each job)."""
+    c1, r1 = bounding_sphere(o.mesh.vertices)
+    if occluders and len(points):
+        need = np.column_stack([cone_mask(points, c1, r1, *bounding_sphere(k.mesh.vertices)) for k in occluders])
+        keys, grp = np.unique(need, axis=0, return_inverse=True)
+        grp = np.asarray(grp).ravel()
+    else:
+        keys, grp = np.ones((1 if len(points) else 0, 0), dtype=bool), np.zeros(len(points), dtype=int)
+    jobs, index = [], []
+    for g, key in enumerate(keys):
+        idx = np.nonzero(grp == g)[0]
+        occ = tuple(k.mesh for k, use in zip(occluders, key) if use)
+        b = _split(len(idx), workers, max(1, round(4 * len(idx) / len(points))))
+        for i in range(len(b) - 1):
+            sel = idx[b[i]:b[i + 1]]
+            jobs.append((o.mesh, points[sel], normals[sel], dict(kw, occluders=occ)))
+            index.append(sel)
+    return jobs, index
 
 
 def direct_job(job):
@@ -276,8 +343,13 @@ def lamp_side_job(job):
 # a process pool that yields as blocks finish
 
 
+SERIAL_BLOCK = 256  # items per block in one process, so that the generator yields (and Cancel works) often
+
+
 def _split(n_items: int, workers: int, per_worker: int = 4):
-    k = max(1, min(n_items, workers * per_worker if workers > 1 else 1))
+    """Block boundaries: workers x per_worker blocks, or blocks of SERIAL_BLOCK in one process."""
+    k = workers * per_worker if workers > 1 else -(-n_items // SERIAL_BLOCK)
+    k = max(1, min(n_items, k))
     return np.linspace(0, n_items, k + 1).round().astype(int)
 
 
@@ -326,17 +398,85 @@ def can_block(mesh: Mesh, points: np.ndarray, tol: float) -> bool:
     return False
 
 
-def sphere_interception(points, normals, weights, centre, radius) -> float:
-    """Upper bound of the weighted fraction of the light leaving the points (Lambertian) that hits
-    a sphere: per point (r/d)^2 (the sphere's form factor seen face on, Modest #?; 1 inside it),
-    0 when the sphere is wholly below the horizon."""
+def sphere_factors(points, normals, centre, radius) -> np.ndarray:
+    """(P,) upper bound of the fraction of the light leaving each point (Lambertian) that hits a
+    sphere: (r/d)^2 (the sphere's form factor seen face on, which bounds it at any tilt; Howell's
+    catalogue C-35), 1 inside it, 0 when the sphere is wholly below the horizon."""
     d = centre[None, :] - points
     dist = np.linalg.norm(d, axis=1)
     h = np.einsum("ri,ri->r", d, normals)
     f = np.where(dist <= radius, 1.0, (radius / np.maximum(dist, 1e-300)) ** 2)
-    f = np.where(h < -radius, 0.0, f)
+    return np.where(h < -radius, 0.0, f)
+
+
+def sphere_interception(points, normals, weights, centre, radius) -> float:
+    """Upper bound of the weighted fraction of the light leaving the points that hits a sphere
+    (sphere_factors weighted)."""
+    f = sphere_factors(points, normals, centre, radius)
     w = np.asarray(weights, dtype=np.float64)
     return float((w * f).sum() / w.sum()) if w.sum() > 0 else 0.0
+
+
+def stand_in(mesh: Mesh, max_triangles: int = STANDIN_MAX_TRIANGLES):
+    """A coarse stand-in for a mesh, or None when it has at most 2 x max_triangles triangles: vertex
+    clustering (Rossignac & Borrel 1993) on a grid of cells h = radius / k, the finest of
+    STANDIN_CELLS with at most max_triangles triangles left. Each vertex moves to the mean of its
+    cell, by at most delta = h sqrt(3), and each triangle maps affinely, so every point of the mesh
+    moves by at most delta: the stand-in lies within the bounding sphere grown by delta. Collapsed
+    and repeated triangles are dropped; it is open in general (both sides block and absorb).
+    Returns dict(corners (T, 3, 3), cell_m, deviation_m, centre, radius (grown))."""
+    if len(mesh.triangles) <= 2 * max_triangles:
+        return None
+    v = mesh.vertices
+    centre, radius = bounding_sphere(v)
+    best = None
+    for k in STANDIN_CELLS:
+        h = radius / k
+        key = np.floor((v - v.min(0)) / h).astype(np.int64)
+        _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        inv = np.asarray(inv).ravel()
+        rep = np.zeros((len(cnt), 3))
+        np.add.at(rep, inv, v)
+        t = inv[mesh.triangles]
+        t = t[(t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])]
+        t = t[np.sort(np.unique(np.sort(t, axis=1), axis=0, return_index=True)[1])]
+        if len(t) > max_triangles:
+            break
+        best = dict(corners=(rep / cnt[:, None])[t], cell_m=h, deviation_m=h * np.sqrt(3.0), centre=centre,
+                    radius=radius + h * np.sqrt(3.0), fine_triangles=len(mesh.triangles))
+    return best
+
+
+def coarse_rows(points, normals, weights, centre, radius, budget):
+    """(R,) True for the rows that may see a lamp's stand-in instead of its fine mesh, and the
+    rows' sphere factors f: the rows of smallest f (sphere_factors of the sphere holding both the
+    fine mesh and the stand-in) whose weighted sum of f stays within budget x the total weight. In
+    such a row no factor to the lamp, and none the lamp hides, changes by more than f."""
+    f = sphere_factors(points, normals, centre, radius)
+    order = np.argsort(f, kind="stable")
+    cum = np.cumsum((weights * f)[order])
+    k = int(np.searchsorted(cum, budget * weights.sum(), side="right"))
+    coarse = np.zeros(len(f), dtype=bool)
+    coarse[order[:k]] = True
+    return coarse, f
+
+
+def _targets(pat, closed_obj, coarse, standins):
+    """(ctx, cull, object per target triangle, exchange column per target triangle or None) for an
+    item buffer in which the lamps in `coarse` are their stand-ins; each stand-in triangle maps to
+    the lamp's first patch (the lamp only absorbs in the exchange: only its object's total counts)."""
+    if not coarse:
+        return targets_context(pat.corners), closed_obj[pat.obj], pat.obj, None
+    keep = ~np.isin(pat.obj, coarse)
+    corners, cols, obj, cull = [pat.corners[keep]], [np.nonzero(keep)[0]], [pat.obj[keep]], [closed_obj[pat.obj[keep]]]
+    for e in coarse:
+        c = standins[e]["corners"]
+        corners.append(c)
+        cols.append(np.full(len(c), np.nonzero(pat.obj == e)[0][0]))
+        obj.append(np.full(len(c), e))
+        cull.append(np.zeros(len(c), dtype=bool))
+    return (targets_context(np.concatenate(corners)), np.concatenate(cull), np.concatenate(obj),
+            np.concatenate(cols))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -351,6 +491,24 @@ class _Patches:
     corners: np.ndarray
     obj: np.ndarray  # object index per patch
     rho: np.ndarray
+
+
+def _stand_in_decisions(objs, standins, pat, shooters, phi_d, received) -> dict:
+    """What each stand-in replaced, and the bound on what it changed: sum over its rows of the
+    flux they shot in all (rho (direct + received)) times their sphere factor f (coarse_rows)."""
+    shot = pat.rho[shooters] * (phi_d[shooters] + received[shooters])
+    out = {}
+    for e, si in standins.items():
+        c = si["coarse"]
+        out[objs[e].name] = {
+            "triangles": int(len(si["corners"])), "fine_triangles": int(si["fine_triangles"]),
+            "cell_m": float(si["cell_m"]), "deviation_m": float(si["deviation_m"]),
+            "rows_with_stand_in": int(c.sum()), "rows_with_fine_mesh": int((~c).sum()),
+            "bound_flux": float(shot[c] @ si["f"][c]),
+            "rule": "vertex clustering; the fine mesh in the rows nearest the lamp, the stand-in in the "
+                    "others as long as their bound sum(shot flux x ((r + deviation) / d)^2) stays within "
+                    "tolerance / (lamps with a stand-in) of the first bounce"}
+    return out
 
 
 def _patches(objs, include):
@@ -418,30 +576,35 @@ def _scene_steps(scene, settings, workers, runner):
     # 2. direct stage, per emitter
     e_dir = np.zeros(len(all_pts))
     dec["emitters"] = {}
+    est_direct = {}
     total_direct = len(emit_idx) * len(all_pts)
     done = 0
     for e in emit_idx:
         o = objs[e]
         rel = np.concatenate([o.mesh.vertices, all_pts])
         blockers = [k for k in range(n_obj) if k != e and can_block(objs[k].mesh, rel, 0.5 * d_off)]
-        kw = dict(_flux_kwargs(o), occluders=tuple(objs[k].mesh for k in blockers),
-                  method=settings.method, resolution=settings.resolution)
-        b = _split(len(all_pts), workers) if len(all_pts) else np.zeros(1, int)
-        jobs = [(o.mesh, all_pts[b[i]:b[i + 1]], all_nrm[b[i]:b[i + 1]], kw) for i in range(len(b) - 1)]
+        kw, est, d_dec = _direct_settings(o, [objs[k].mesh for k in blockers], all_pts, all_nrm, settings)
+        est_direct[o.name] = est
+        jobs, groups = _direct_jobs(o, [objs[k] for k in blockers], all_pts, all_nrm, kw, workers)
         meth = set()
-        d_dec = {}
         for i, (irr, dd, m, res) in runner.run(direct_job, jobs):
-            e_dir[b[i]:b[i + 1]] += irr
+            e_dir[groups[i]] += irr
             meth.add((m, res))
             for key, v in dd.items():
                 counted = key.endswith("_receivers") and isinstance(v, int)  # counts over blocks
                 d_dec[key] = d_dec.get(key, 0) + v if counted else v
             done += len(irr)
             yield "direct", done, total_direct
+        pruned = sum(len(groups[i]) * (len(blockers) - len(j[3]["occluders"])) for i, j in enumerate(jobs))
         dec["emitters"][o.name] = {
             "occluders": [objs[k].name for k in blockers],
             "cannot_block": [objs[k].name for k in range(n_obj) if k != e and k not in blockers],
-            "method": "+".join(sorted(f"{m}" + (f" {r}" if r else "") for m, r in meth)), **d_dec}
+            "occluders_skipped_per_point": (
+                f"{pruned} (point, occluder) pairs of {len(all_pts) * len(blockers)}: the occluder's "
+                "bounding sphere lies outside the point's cone to the lamp's bounding sphere (it cannot "
+                "cover the lamp from there)"),
+            "method": "+".join(sorted(f"{m}" + (f" {r}" if r else "") for m, r in meth)),
+            "error_estimate": est, **d_dec}
     phi_d = e_dir[:n_pat] * pat.areas  # direct flux per exchange patch (front side)
     shooters = np.nonzero(pat.rho > 0)[0]
     u0 = pat.rho * phi_d
@@ -542,11 +705,36 @@ def _scene_steps(scene, settings, workers, runner):
                              if analytic else f"hemicube item buffer {ex_res}: "
                              f"{', '.join(blockers)} can block"),
             "resolution": None if analytic else ex_res}
-        base_job = (ectx, cull_p, pat.obj, n_obj, ex_res, analytic)
+        # lamps that only absorb and block: a coarse stand-in in the rows far from them
+        standins = {}
+        for e in emit_idx:
+            si = stand_in(objs[e].mesh, STANDIN_MAX_TRIANGLES) if include[e] and rho_eff[e] == 0 else None
+            if si is not None:
+                standins[e] = si
         sp, sn = p_off[shooters], pat.normals[shooters]
-        b_rows = _split(len(shooters), workers, 8)
-        blocks = [(sp[b_rows[i]:b_rows[i + 1]], sn[b_rows[i]:b_rows[i + 1]]) + base_job
-                  for i in range(len(b_rows) - 1)]
+        # row weights: the first bounce, plus a uniform share of it for rows in the lamps' shadow
+        w = u0[shooters] + pat.rho[shooters] * pat.areas[shooters] * u0.sum() / pat.areas[:n_pat].sum()
+        for si in standins.values():
+            si["coarse"], si["f"] = coarse_rows(sp, sn, w, si["centre"], si["radius"],
+                                                settings.tolerance / len(standins))
+        lamps = list(standins)
+        mask = np.column_stack([standins[e]["coarse"] for e in lamps]) if lamps else np.zeros((len(sp), 1), bool)
+        keys, grp = np.unique(mask, axis=0, return_inverse=True)
+        grp = np.asarray(grp).ravel()
+        order = np.argsort(grp, kind="stable")
+        shooters, sp, sn, grp = shooters[order], sp[order], sn[order], grp[order]
+        for si in standins.values():
+            si["coarse"], si["f"] = si["coarse"][order], si["f"][order]
+        blocks, b_rows = [], [0]
+        for g, key in enumerate(keys):
+            lo, hi = int(np.searchsorted(grp, g)), int(np.searchsorted(grp, g, side="right"))
+            tgt = _targets(pat, closed_obj, [e for e, c in zip(lamps, key) if c], standins)
+            b = lo + _split(hi - lo, workers, max(1, round(8 * (hi - lo) / len(sp))))
+            for i in range(len(b) - 1):
+                blocks.append((sp[b[i]:b[i + 1]], sn[b[i]:b[i + 1]], tgt[0], tgt[1], tgt[2], n_obj, ex_res,
+                               analytic, tgt[3]))
+                b_rows.append(int(b[i + 1]))
+        b_rows = np.array(b_rows)
         stored = {}
         used = 0
         rows_done = 0
@@ -580,6 +768,8 @@ def _scene_steps(scene, settings, workers, runner):
             u = pat.rho * r
             iterations += 1
             yield f"iteration {iterations}", iterations, settings.max_iterations
+        if standins:
+            dec["exchange"]["stand_ins"] = _stand_in_decisions(objs, standins, pat, shooters, phi_d, received)
     residual = float(u.sum())
     converged = residual < settings.tolerance * total_emitted
 
@@ -667,7 +857,36 @@ def _scene_steps(scene, settings, workers, runner):
         balance_error=balance_error, balance_standard_error=float(np.sqrt(var)), iterations=iterations,
         converged=bool(converged or not indirect), light_output_ratio=escaped / bare if bare > 0 else 0.0,
         escaped_over_emitted=escaped / total_emitted, decisions=dec, seconds=time.perf_counter() - t0,
-        patches=n_ex)
+        patches=n_ex, error_estimate=combine_estimates(est_direct, receivers + grids, residual, total_emitted))
+
+
+def combine_estimates(per_emitter: dict, surfaces, residual: float, emitted: float) -> dict:
+    """The summary's error_estimate: the direct stage's relative error, from each emitter's estimate
+    (accuracy.py). At a point E_direct = sum_e E_e, so its relative error is a mean of the lamps'
+    relative errors weighted by E_e / E_direct; by Jensen's inequality its mean square is at most the
+    sum of the lamps' mean squares: rms <= sqrt(sum_e rms_e^2), max <= max_e max_e. Relative to
+    E = E_direct + E_indirect it is no larger (E >= E_direct). Not covered: the indirect part."""
+    rms = [v.get("rms") for v in per_emitter.values()]
+    mx = [v.get("max") for v in per_emitter.values()]
+    e = np.concatenate([s.e for s in surfaces]) if surfaces else np.zeros(0)
+    ei = np.concatenate([s.e_indirect for s in surfaces]) if surfaces else np.zeros(0)
+    share = float(ei.sum() / e.sum()) if e.sum() > 0 else 0.0
+    known = all(r is not None for r in rms) and bool(rms)
+    return {
+        "rms": float(np.sqrt(sum(r * r for r in rms))) if known else None,
+        "max": float(max(mx)) if known else None,
+        "how": ("direct stage: each emitter's estimate (per_emitter; a pilot at two resolutions, as the "
+                "irradiance command's), combined as rms <= sqrt(sum of squares), max <= the largest; "
+                "relative to E it is at most that (E >= E_direct)." if known else
+                "direct stage not estimated for " + ", ".join(k for k, v in per_emitter.items()
+                                                             if v.get("rms") is None)),
+        "covers": "E_direct (the lamps' light with their self-shadowing and the occluders)",
+        "not_covered": ("E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
+                        "resolution and the final gather are not estimated; compare runs at two patch sizes "
+                        "or exchange resolutions. The stopping residual is residual_share of the emitted flux"),
+        "indirect_share": share,
+        "residual_share": residual / emitted if emitted > 0 else 0.0,
+        "per_emitter": per_emitter}
 
 
 def _surface(name, points, normals, areas, ed, ei) -> SurfaceResult:
