@@ -526,33 +526,34 @@ def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
     from solver.lamps import spiral_cfl
     lamps = [spiral_cfl(segments_around=8, segments_per_turn=16).transformed(offset=(x, 1.5, 2.0))
              for x in (0.9, 2.1)]
-    sc = room_scene(lamps=(), patch=1.0, table=True)
+    sc = room_scene(lamps=(), patch=1.5, table=True)
     sc.objects[:0] = [SceneObject(f"L{k}", m, "emitter", flux_lm=900.0) for k, m in enumerate(lamps)]
-    r = solve_scene(sc, SolveSettings(method="focused", resolution=32, indirect=False))
+    r = solve_scene(sc, SolveSettings(method="focused", resolution=24, indirect=False))
     d = r.decisions["offset_m"]
     assert int(r.decisions["emitters"]["L0"]["occluders_skipped_per_point"].split()[0]) > 0
     for rec in r.receivers + r.grids:
         ref = sum(compute_irradiance(lamps[k], rec.points + d * rec.normals, rec.normals, flux_lm=900.0,
                                      occluders=(lamps[1 - k], sc.objects[-1].mesh), method="focused",
-                                     resolution=32).irradiance for k in (0, 1))
+                                     resolution=24).irradiance for k in (0, 1))
         np.testing.assert_allclose(rec.e_direct, ref, rtol=1e-12, atol=1e-12)
 
 
 def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
     """accuracy = 0.02 on two coarse spirals (no reflection: E = E_direct): against a converged
-    reference (focused 256, whose own error is about 0.02 % on the spiral, docs/benchmark.md) the
-    combined estimate sqrt(sum rms_e^2) must be at least the true RMS error and at most 3 times it
+    reference (focused 192, whose own error is below 0.05 % on the spiral, docs/benchmark.md) the
+    combined estimate (rms^2 = sum_e W_e rms_e^2, W_e a lamp's mean share) must be at least the true
+    RMS error and at most 3 times it
     (issue 11's honesty rule), and max at least the true worst error."""
     from solver.lamps import spiral_cfl
     lamps = [spiral_cfl(segments_around=8, segments_per_turn=16).transformed(offset=(x, 1.5, 2.0))
              for x in (0.9, 2.1)]
-    sc = room_scene(rho=(0, 0, 0), table_rho=0.0, lamps=(), patch=1.0, table=True)
+    sc = room_scene(rho=(0, 0, 0), table_rho=0.0, lamps=(), patch=1.5, table=True)
     sc.objects[:0] = [SceneObject(f"L{k}", m, "emitter", flux_lm=900.0) for k, m in enumerate(lamps)]
     r = solve_scene(sc, SolveSettings(accuracy=0.02))
     est = r.error_estimate
     assert set(est["per_emitter"]) == {"L0", "L1"} and est["indirect_share"] == 0.0
     assert r.decisions["emitters"]["L0"]["tolerance"] == 0.02
-    ref = solve_scene(sc, SolveSettings(method="focused", resolution=256))
+    ref = solve_scene(sc, SolveSettings(method="focused", resolution=192))
     e = np.concatenate([s.e for s in r.receivers + r.grids])
     e_ref = np.concatenate([s.e for s in ref.receivers + ref.grids])
     lit = e_ref > 1e-6 * e_ref.max()

@@ -576,7 +576,7 @@ def _scene_steps(scene, settings, workers, runner):
     # 2. direct stage, per emitter
     e_dir = np.zeros(len(all_pts))
     dec["emitters"] = {}
-    est_direct = {}
+    est_direct, share_direct = {}, {}
     total_direct = len(emit_idx) * len(all_pts)
     done = 0
     for e in emit_idx:
@@ -587,14 +587,17 @@ def _scene_steps(scene, settings, workers, runner):
         est_direct[o.name] = est
         jobs, groups = _direct_jobs(o, [objs[k] for k in blockers], all_pts, all_nrm, kw, workers)
         meth = set()
+        e_own = np.zeros(len(all_pts))
         for i, (irr, dd, m, res) in runner.run(direct_job, jobs):
-            e_dir[groups[i]] += irr
+            e_own[groups[i]] = irr
             meth.add((m, res))
             for key, v in dd.items():
                 counted = key.endswith("_receivers") and isinstance(v, int)  # counts over blocks
                 d_dec[key] = d_dec.get(key, 0) + v if counted else v
             done += len(irr)
             yield "direct", done, total_direct
+        e_dir += e_own
+        share_direct[o.name] = e_own
         pruned = sum(len(groups[i]) * (len(blockers) - len(j[3]["occluders"])) for i, j in enumerate(jobs))
         dec["emitters"][o.name] = {
             "occluders": [objs[k].name for k in blockers],
@@ -857,27 +860,38 @@ def _scene_steps(scene, settings, workers, runner):
         balance_error=balance_error, balance_standard_error=float(np.sqrt(var)), iterations=iterations,
         converged=bool(converged or not indirect), light_output_ratio=escaped / bare if bare > 0 else 0.0,
         escaped_over_emitted=escaped / total_emitted, decisions=dec, seconds=time.perf_counter() - t0,
-        patches=n_ex, error_estimate=combine_estimates(est_direct, receivers + grids, residual, total_emitted))
+        patches=n_ex, error_estimate=combine_estimates(est_direct, share_direct, receivers + grids, residual,
+                                        total_emitted))
 
 
-def combine_estimates(per_emitter: dict, surfaces, residual: float, emitted: float) -> dict:
+def combine_estimates(per_emitter: dict, e_per_emitter: dict, surfaces, residual: float, emitted: float) -> dict:
     """The summary's error_estimate: the direct stage's relative error, from each emitter's estimate
     (accuracy.py). At a point E_direct = sum_e E_e, so its relative error is a mean of the lamps'
-    relative errors weighted by E_e / E_direct; by Jensen's inequality its mean square is at most the
-    sum of the lamps' mean squares: rms <= sqrt(sum_e rms_e^2), max <= max_e max_e. Relative to
-    E = E_direct + E_indirect it is no larger (E >= E_direct). Not covered: the indirect part."""
+    relative errors r_e weighted by w_e = E_e / E_direct; by Jensen's inequality its square is at
+    most sum_e w_e r_e^2. Taking each lamp's r_e^2 at its mean rms_e^2 gives rms^2 = sum_e W_e rms_e^2,
+    W_e the mean of w_e over the points (a weighted mean of the lamps' estimates: exact for one
+    lamp, conservative where errors of lamps lit together partly cancel); max <= max_e max_e.
+    Relative to E = E_direct + E_indirect it is no larger (E >= E_direct). Not covered: indirect."""
     rms = [v.get("rms") for v in per_emitter.values()]
     mx = [v.get("max") for v in per_emitter.values()]
+    known = all(r is not None for r in rms) and bool(rms)
+    if known:
+        tot = sum(e_per_emitter.values())
+        lit = tot > 0
+        w = [float(np.mean(e_per_emitter[k][lit] / tot[lit])) if lit.any() else 1.0 / len(rms)
+             for k in per_emitter]
+        rms_all = float(np.sqrt(sum(wk * r * r for wk, r in zip(w, rms)) / max(sum(w), 1e-300)))
     e = np.concatenate([s.e for s in surfaces]) if surfaces else np.zeros(0)
     ei = np.concatenate([s.e_indirect for s in surfaces]) if surfaces else np.zeros(0)
     share = float(ei.sum() / e.sum()) if e.sum() > 0 else 0.0
     known = all(r is not None for r in rms) and bool(rms)
     return {
-        "rms": float(np.sqrt(sum(r * r for r in rms))) if known else None,
+        "rms": rms_all if known else None,
         "max": float(max(mx)) if known else None,
         "how": ("direct stage: each emitter's estimate (per_emitter; a pilot at two resolutions, as the "
-                "irradiance command's), combined as rms <= sqrt(sum of squares), max <= the largest; "
-                "relative to E it is at most that (E >= E_direct)." if known else
+                "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
+                "of E_direct over the points), max = the largest; relative to E it is at most that "
+                "(E >= E_direct)." if known else
                 "direct stage not estimated for " + ", ".join(k for k, v in per_emitter.items()
                                                              if v.get("rms") is None)),
         "covers": "E_direct (the lamps' light with their self-shadowing and the occluders)",
