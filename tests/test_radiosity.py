@@ -489,6 +489,21 @@ def test_stand_in_keeps_the_answers_of_the_fine_mesh(monkeypatch):
     si = coarse.decisions["exchange"]["stand_ins"]["Lamp"]
     assert si["triangles"] <= 300 and si["fine_triangles"] == 1520
     assert si["rows_with_stand_in"] > 0 and si["rows_with_fine_mesh"] > 0  # the ballast's rows stay fine
+    # the stand-in's hits are the lamp's: per object, the rows' sums through their exchange columns
+    # equal the item buffer's sums through its own triangles' objects (floor rows, far from the lamp)
+    objs = lamp_in_room().objects
+    pat = R._patches(objs, [True] * len(objs))
+    closed = np.array([R.is_closed(o.mesh) for o in objs])
+    tgt = R._targets(pat, closed, [0], {0: R.stand_in(objs[0].mesh, 300)})
+    fl = np.nonzero(pat.obj == 2)[0]
+    p, n = pat.centroids[fl] + 1e-6 * pat.normals[fl], pat.normals[fl]
+    data, cols, lengths, *_ = R.rows_job((p, n) + tgt[:3] + (len(objs), 64, False, tgt[3]))
+    via_cols = np.zeros((len(fl), len(objs)))
+    np.add.at(via_cols, (np.repeat(np.arange(len(fl)), lengths), pat.obj[cols]), data)
+    f, _ = R.item_buffer(p, n, tgt[0], tgt[1], 64)
+    via_ctx = np.stack([f[:, tgt[2] == k].sum(1) for k in range(len(objs))], 1)
+    np.testing.assert_allclose(via_cols, via_ctx, rtol=1e-6, atol=1e-9)
+    assert via_ctx[:, 0].max() > 0  # the floor sees the lamp's stand-in
     b = si["bound_flux"]
     rho_max = 0.7
     moved = sum(abs(coarse.absorbed_flux[k] - fine.absorbed_flux[k]) for k in fine.absorbed_flux)
@@ -528,6 +543,12 @@ def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
              for x in (0.9, 2.1)]
     sc = room_scene(lamps=(), patch=1.5, table=True)
     sc.objects[:0] = [SceneObject(f"L{k}", m, "emitter", flux_lm=900.0) for k, m in enumerate(lamps)]
+    # points on the two end walls near the line through both lamps: each lamp partly hides the other
+    off = np.array([[dy, dz] for dy in (0.0, 0.02, 0.04, 0.06) for dz in (0.0, 0.03, 0.06)])
+    gp = np.concatenate([np.column_stack([np.full(len(off), x), 1.5 + off[:, 0], 2.0 + off[:, 1]])
+                         for x in (0.01, 2.99)])
+    gn = np.repeat([[1.0, 0, 0], [-1.0, 0, 0]], len(off), axis=0)
+    sc.grids.append(Grid("Wall", gp, gn))
     r = solve_scene(sc, SolveSettings(method="focused", resolution=24, indirect=False))
     d = r.decisions["offset_m"]
     assert int(r.decisions["emitters"]["L0"]["occluders_skipped_per_point"].split()[0]) > 0
@@ -565,3 +586,22 @@ def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
         solve_scene(sc, SolveSettings(accuracy=0.0))
     with pytest.raises(SolverError, match="accuracy"):
         solve_scene(sc, SolveSettings(accuracy=1.0))
+
+
+def test_one_process_yields_within_each_stage():
+    """In one process (Blender's modal operator steps scene_steps) every stage yields at least every
+    SERIAL_BLOCK rows or points, so Cancel works within the form factors and the direct stage; a
+    cancel there stops the solve."""
+    sc = room_scene(patch=0.6, table=False)
+    n_pts = sum(len(make_patches(o.mesh, o.patch_size_m)) for o in sc.objects[1:]) + len(sc.grids[0].points)
+    assert n_pts > 2 * R.SERIAL_BLOCK
+    seen = {}
+
+    def progress(stage, done, total):
+        seen.setdefault(stage.split()[0], []).append(done)
+        return not (stage == "form factors" and len(seen["form"]) == 2)
+
+    with pytest.raises(Cancelled, match="form factors"):
+        solve_scene(sc, SolveSettings(method="hemicube", resolution=16, exchange_resolution=16, lamp_samples=8),
+                    progress=progress)
+    assert len(seen["direct"]) >= n_pts // R.SERIAL_BLOCK and seen["form"][0] <= R.SERIAL_BLOCK

@@ -119,7 +119,7 @@ def test_attributes_equal_the_solver_scene_result(extension):
         solver.SceneObject("Ceiling", solid(ceiling), "occluder", reflectance=0.7)],
         [solver.Grid("Grid", arrays(grid)[0], np.tile([0.0, 0.0, 1.0], (len(grid.data.vertices), 1)))])
     s = bpy.context.scene.hemilux
-    ref = solver.solve_scene(scene, solver.SolveSettings(method=s.method, indirect=True))
+    ref = solver.solve_scene(scene, solver.SolveSettings(method=s.method, indirect=True, accuracy=s.tolerance))
     rec, g = ref.receivers[0], ref.grids[0]
     assert rec.e_indirect.max() > 1e-3 * rec.e.max(), "the ceiling sends light back"
     for attr, want in ((ATTR, rec.e), (DIRECT, rec.e_direct), (INDIRECT, rec.e_indirect)):
@@ -222,3 +222,23 @@ def test_tolerance_steers_auto_and_the_estimate_is_shown(extension):
     assert r.error_rms == pytest.approx(ref.error_estimate["rms"], rel=1e-6)
     assert r.error_method == ref.error_estimate["method"]
     np.testing.assert_allclose(copy_faces("Desk", ATTR), ref.irradiance, rtol=1e-6)
+
+
+def test_scene_solve_passes_the_tolerance_and_shows_the_estimate(extension):
+    """Two lamps (a scene solve): the panel's tolerance reaches the solver as SolveSettings.accuracy
+    (no warning any more), and the panel shows the scene's combined estimate."""
+    lamp, lamp2, desk = two_lamps()
+    s = bpy.context.scene.hemilux
+    s.method, s.tolerance = "focused", 0.02
+    inp = extension.addon.ops.gather(bpy.context)
+    assert inp.scene_solve and not any("tolerance" in w for w in inp.warnings)
+    settings = extension.addon.ops.solve_settings(inp)
+    assert settings.accuracy == pytest.approx(0.02)
+    assert bpy.ops.hemilux.compute() == {"FINISHED"}
+    scene, _ = extension.addon.ops.solver_scene(inp)
+    ref = extension.solver.solve_scene(scene, settings)
+    r = s.results
+    assert ref.error_estimate["rms"] is not None
+    assert r.error_rms == pytest.approx(ref.error_estimate["rms"], rel=1e-5)
+    assert r.error_method == ref.error_estimate["how"]
+    np.testing.assert_allclose(copy_faces("Desk", ATTR), ref.receivers[0].e, rtol=1e-6)
