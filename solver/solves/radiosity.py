@@ -297,6 +297,9 @@ def _direct_jobs(o, occluders, points, normals, kw, workers):
     c1, r1 = bounding_sphere(o.mesh.vertices)
     if occluders and len(points):
         need = np.column_stack([cone_mask(points, c1, r1, *bounding_sphere(k.mesh.vertices)) for k in occluders])
+        keys, grp, cnt = np.unique(need, axis=0, return_inverse=True, return_counts=True)
+        small = cnt[np.asarray(grp).ravel()] < MIN_GROUP  # tiny groups run with every occluder
+        need[small] = True
         keys, grp = np.unique(need, axis=0, return_inverse=True)
         grp = np.asarray(grp).ravel()
     else:
@@ -343,6 +346,7 @@ def lamp_side_job(job):
 # a process pool that yields as blocks finish
 
 
+MIN_GROUP = 64  # direct stage: a group of fewer points runs with every occluder (one job fewer)
 SERIAL_BLOCK = 256  # items per block in one process, so that the generator yields (and Cancel works) often
 
 
