@@ -128,7 +128,7 @@ def test_tolerance_option_and_accuracy_key(scene):
     """--tolerance is the direct stage's target error: passed to each lamp's auto (its decisions
     carry it), reported in settings.accuracy and error_estimate; the file's [solve] accuracy is the
     same setting, which the option overrides; [solve] tolerance stays the stopping rule."""
-    text = (scene / "s.toml").read_text().replace('method = "hemicube"\nresolution = 64\n', "")
+    text = (scene / "s.toml").read_text().replace('method = "hemicube"\nresolution = 64\n', "exchange_resolution = 16\n")
     (scene / "auto.toml").write_text(text.replace("[solve]\n", "[solve]\naccuracy = 0.03\n"))
     p = run(scene / "auto.toml", "--out", scene / "a", "--workers", "1", "--quiet")
     assert p.returncode == 0, p.stderr

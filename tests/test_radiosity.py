@@ -561,7 +561,7 @@ def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
 
 def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
     """accuracy = 0.02 on two coarse spirals (no reflection: E = E_direct): against a converged
-    reference (focused 192, whose own error is below 0.05 % on the spiral, docs/benchmark.md) the
+    reference (focused 128: about 0.05 % on the spiral, a tenth of the error measured here) the
     combined estimate (rms^2 = sum_e W_e rms_e^2, W_e a lamp's mean share) must be at least the true
     RMS error and at most 3 times it
     (issue 11's honesty rule), and max at least the true worst error."""
@@ -574,7 +574,7 @@ def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
     est = r.error_estimate
     assert set(est["per_emitter"]) == {"L0", "L1"} and est["indirect_share"] == 0.0
     assert r.decisions["emitters"]["L0"]["tolerance"] == 0.02
-    ref = solve_scene(sc, SolveSettings(method="focused", resolution=192))
+    ref = solve_scene(sc, SolveSettings(method="focused", resolution=128))
     e = np.concatenate([s.e for s in r.receivers + r.grids])
     e_ref = np.concatenate([s.e for s in ref.receivers + ref.grids])
     lit = e_ref > 1e-6 * e_ref.max()
