@@ -14,11 +14,13 @@ The scene model is solver/scene.py. Stages, each recorded in result.decisions:
    a luminaire's reflector) - as an absorber and blocker; otherwise it is left out ("lamp left out
    of the exchange"). Result points are offset OFFSET_REL scene radii along their normal so that a
    point never lies in the plane of its own (or a coplanar) triangle.
-2. Direct (E_direct): per emitter, compute_irradiance with the emitter's own fine mesh at the
+2. Direct (E_direct; settings.accuracy: its target error, error_estimate combines the lamps'
+   estimates): per emitter, compute_irradiance with the emitter's own fine mesh at the
    patch centroids and grid points, with as occluders every other object that can block: an object
    cannot block when every relevant point (emitter vertices, receiving points) lies on the front
    side of every triangle plane of it (a convex enclosure or a plane seen from its front: a segment
-   between two points of a convex set stays inside it). The pruned occluders are listed per emitter.
+   between two points of a convex set stays inside it). The pruned occluders are listed per emitter;
+   per point, occluders outside its cone to the lamp are left out (cone_mask: the same numbers).
 3. Lamp side of the balance: hemicubes (LAMP_RESOLUTION) at the emitter's patches (all, or
    `lamp_samples` picked with a fixed seed) over every object's triangles give the fractions of its
    light that strike itself, each object (front or back side) and nothing (escaped directly).
@@ -31,7 +33,9 @@ The scene model is solver/scene.py. Stages, each recorded in result.decisions:
    their object), U <- rho R; stop when sum U < tolerance x emitted or after max_iterations; the
    remainder is the residual flux. Rows are stored sparse (float32 values, int32 columns) up to
    memory_budget_bytes; rows beyond it are recomputed every iteration. Conservation per iteration is
-   exact to float64 rounding (the escaped term uses the stored rows' own sums).
+   exact to float64 rounding (the escaped term uses the stored rows' own sums). A lamp that only
+   absorbs and blocks is a coarse stand-in (stand_in) in the rows whose sphere bound allows it
+   (coarse_rows: within tolerance of the first bounce), its fine mesh in the others.
 5. Results: receiver patches E_indirect = received flux / area; grid points gather
    E_indirect(x) = sum_j B_j F(x -> j) with B_j = rho_j (E_direct_j + E_indirect_j), by the same
    kind of row. Light re-reflected by a lamp (rho > 0) counts as indirect.
