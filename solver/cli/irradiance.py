@@ -6,8 +6,9 @@ the header x,y,z,nx,ny,nz,E and one row per receiver in input (or patch) order; 
 --flux-lm, else W/m2. SUMMARY.json holds unit, min, mean, max, u0 (area-weighted mean for meshes),
 flux_received (sum of E * patch area, lm or W, for meshes; null for points, which have no area),
 receivers, emitter_area (m2), emitter_triangles, method, resolution, seconds (wall clock of the
-computation), decisions (what "auto" chose and why; integer counts summed over worker blocks) and
-the inputs. --exr bakes E into the receiver mesh's UV space. --workers N splits the receivers into
+computation), decisions (what "auto" chose and why; integer counts summed over worker blocks;
+far_field and far_field_receivers: whether the lamp's own intensity table served the far receivers,
+solves/farfield.py) and the inputs. --exr bakes E into the receiver mesh's UV space. --workers N splits the receivers into
 N contiguous blocks computed in a "spawn" process pool (workers.py), identical to --workers 1.
 """
 from __future__ import annotations
@@ -22,6 +23,8 @@ from ..formats.lightmap import bake_lightmap
 from ..formats.meshio import read_points_csv, result_csv_text
 from ..mesh import make_patches
 from ..solves.direct import METHODS, build_context, resolve_accuracy
+from ..solves.farfield import plan_far_field, user_cache_dir
+from ..solves.farfield import merge as far_merge
 from ..stats import integral, summary
 from .common import (Console, Progress, add_common, add_tolerance, check_outputs, decisions_text, exr_size,
                      json_writer, load_emitter, load_mesh, nonneg_int, positive_float, text_writer,
@@ -57,9 +60,76 @@ def add_parser(sub):
     irr.add_argument("--exr-size", type=exr_size, metavar="WxH", help="lightmap size, e.g. 1024x512")
     irr.add_argument("--exr-dilate", type=nonneg_int, default=2, metavar="N",
                      help="texels of edge padding around UV charts (default 2)")
-    irr.add_argument("--far-field", type=positive_float, metavar="ERROR",
-                     help="look up receivers beyond the lamp's photometric distance for this relative "
-                          "error (e.g. 0.01) in its computed intensity table (solves/photometry.py); one process")
+    far = irr.add_mutually_exclusive_group()
+    far.add_argument("--far-field", type=positive_float, metavar="ERROR",
+                     help="look up every receiver beyond the lamp's photometric distance for this relative "
+                          "error (e.g. 0.01) in its full intensity table, whatever the cost; one process "
+                          "(default: method auto decides, within the tolerance, when it pays; "
+                          "solves/farfield.py)")
+    far.add_argument("--no-far-field", action="store_true",
+                     help="never use the intensity table: a z-buffer for every receiver")
+    irr.add_argument("--no-cache", action="store_true",
+                     help="do not read or write the far-field table cache (~/.cache/hemilux/farfield)")
+
+
+def _far_field_plan(args, emitter, points, normals, occluders, method, res, near_res, console):
+    """(FarPlan, None) when auto may weigh the far field, else (None, why not)."""
+    if args.no_far_field:
+        return None, "off (--no-far-field)"
+    if args.flux_lm is None and args.flux_w is None:
+        return None, "needs --flux-lm or --flux-w"
+    if args.emitter_patch_size is not None:
+        return None, "needs the emitter's own triangles (no --emitter-patch-size)"
+    if args.method != "auto" or args.resolution is not None:
+        return None, "method or resolution given by hand (auto decides only with --method auto)"
+    progress = Progress("far-field table", args.quiet)
+    try:
+        plan = plan_far_field(emitter, points, normals, flux_lm=args.flux_lm, flux_w=args.flux_w,
+                              occluders=occluders, method=method, resolution=res, near_resolution=near_res,
+                              tolerance=args.tolerance, far_field="auto",
+                              cache_dir=None if args.no_cache else user_cache_dir(), progress=progress,
+                              workers=worker_count(args.workers, len(points), method))
+    finally:
+        progress.finish()
+    console.info(f"far field: {plan.decisions['far_field']} ({plan.seconds:.2f} s)")
+    return plan, None
+
+
+def _forced_far_field(args, emitter, points, normals, occluders):
+    """--far-field ERR: every receiver beyond the photometric distance for ERR looked up in the full
+    table (solves/photometry.irradiance_with_far_field), one process."""
+    if args.exitance_w_m2 is not None or args.emitter_patch_size is not None:
+        raise SolverError("--far-field needs --flux-lm or --flux-w and no --emitter-patch-size")
+    from ..solves.photometry import irradiance_with_far_field
+    progress = Progress("irradiance", args.quiet)
+    try:
+        return irradiance_with_far_field(emitter, points, normals, flux_lm=args.flux_lm, flux_w=args.flux_w,
+                                         occluders=occluders, error=args.far_field, method=args.method,
+                                         resolution=args.resolution, progress=progress)
+    finally:
+        progress.finish()
+
+
+def _auto(args, console, emitter, points, normals, occluders, kwargs, method, res, near_res, estimate):
+    """auto's far-field decision, then the other receivers over the workers: (result, workers)."""
+    plan, why = _far_field_plan(args, emitter, points, normals, occluders, method, res, near_res, console)
+    rest = np.ones(len(points), bool) if plan is None else ~(plan.far | plan.sampled)
+    workers = worker_count(args.workers, max(int(rest.sum()), 1), method)
+    console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles; "
+                 f"{int(rest.sum())} of {len(points)} receivers computed; {workers} worker(s)")
+    progress = Progress("irradiance", args.quiet)
+    try:
+        result = None
+        if rest.any():
+            result = run_irradiance_blocks(emitter, points[rest], normals[rest], kwargs, workers, progress)
+    finally:
+        progress.finish()
+    if plan is None:
+        result.decisions.update(far_field=f"not used: {why}", far_field_receivers=0)
+        return result, workers
+    result = far_merge(plan, result, len(points), "lux" if args.flux_lm is not None else "W/m2", emitter,
+                       estimate)
+    return result, workers
 
 
 def run(args, console: Console) -> int:
@@ -106,23 +176,12 @@ def run(args, console: Console) -> int:
     kwargs = dict(flux_lm=args.flux_lm, flux_w=args.flux_w, exitance_w_m2=args.exitance_w_m2,
                   occluders=occluders, method=method, resolution=res, near_resolution=near_res,
                   error_estimate=estimate, emitter_patch_size_m=args.emitter_patch_size)
-    workers = worker_count(args.workers, len(points), method)
-    console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles; "
-                 f"{len(points)} receivers; {workers} worker(s)")
-
-    progress = Progress("irradiance", args.quiet)
-    try:
-        if args.far_field is not None:  # issue 10: the far-field shortcut (docs/photometry.md)
-            if args.exitance_w_m2 is not None or args.emitter_patch_size is not None:
-                raise SolverError("--far-field needs --flux-lm or --flux-w and no --emitter-patch-size")
-            from ..solves.photometry import irradiance_with_far_field
-            result = irradiance_with_far_field(emitter, points, normals, flux_lm=args.flux_lm, flux_w=args.flux_w,
-                                               occluders=occluders, error=args.far_field, method=args.method,
-                                               resolution=args.resolution, progress=progress)
-        else:
-            result = run_irradiance_blocks(emitter, points, normals, kwargs, workers, progress)
-    finally:
-        progress.finish()
+    if args.far_field is not None:  # the explicit override: the photometric distance on spheres
+        workers = 1
+        result = _forced_far_field(args, emitter, points, normals, occluders)
+    else:
+        result, workers = _auto(args, console, emitter, points, normals, occluders, kwargs, method, res,
+                                near_res, estimate)
     result.decisions = {**chosen, **result.decisions}
     seconds = time.perf_counter() - t0
     values = np.asarray(result.irradiance, dtype=np.float64)

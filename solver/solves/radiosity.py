@@ -247,8 +247,12 @@ def gather_job(job):
 
 
 def direct_job(job):
+    """One emitter's direct irradiance on a block of receivers: compute_irradiance, with auto's
+    far-field decision (solves/farfield.py: the lamp's own intensity table for far receivers when
+    it pays and stays within the tolerance; decisions far_field, far_field_receivers)."""
+    from .farfield import compute_irradiance_far
     emitter, points, normals, kwargs = job
-    r = compute_irradiance(emitter, points, normals, **kwargs)
+    r = compute_irradiance_far(emitter, points, normals, **kwargs)
     return r.irradiance, r.decisions, r.method, r.resolution
 
 

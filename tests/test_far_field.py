@@ -1,0 +1,184 @@
+"""auto's far-field decision (solver/solves/farfield.py): the lamp's own intensity table for far
+receivers when it pays and stays within the tolerance; declined when it does not.
+
+Lamp: a coarse 2U stick (544 triangles; its legs shadow each other, so auto needs a z-buffer).
+Receivers: a 1 x 1 m patch 2 m below and 2-3 m to the side (2.8-3.6 m from the lamp), which sees
+the lamp within C -14..14, gamma 45..56 degrees: ~40 table directions serve all of it, so the table
+pays for a few hundred receivers.
+
+Tolerances:
+- the result against a z-buffer reference (focused 192): the target is the tolerance (0.5 % RMS);
+  the reference's own error is about (128 / 192)^1.5 = 0.54 x that of auto's focused 128 (whose
+  estimate here is ~0.3 %), ~0.17 %, so the measured RMS may reach sqrt(0.5^2 + 0.17^2) = 0.53 %.
+- a translated copy of the lamp hashes to the same table: the look-ups agree to rounding (1e-9).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solver import compute_irradiance
+from solver.lamps import box, stick_lamp
+from solver.solves import farfield as F
+
+ROOT = Path(__file__).absolute().parent.parent
+TOL = 0.005
+FLUX = 1000.0
+
+
+@pytest.fixture(scope="module")
+def lamp():
+    return stick_lamp(2, segments_per_leg=6, segments_per_bend=4, segments_around=8)
+
+
+def _patch(nx=24, x0=2.0, z=-2.0):
+    xs, ys = np.linspace(x0, x0 + 1.0, nx), np.linspace(-0.5, 0.5, nx)
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
+    return pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+
+
+@pytest.fixture(scope="module")
+def served(lamp):
+    F.clear_memory_cache()
+    pts, nrm = _patch()
+    return pts, nrm, F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL)
+
+
+def test_auto_uses_the_table_where_it_pays_within_the_tolerance(lamp, served):
+    pts, nrm, res = served
+    d = res.decisions
+    assert d["far_field"].startswith("table look-up beyond"), d["far_field"]
+    assert d["far_field_receivers"] >= 0.8 * len(pts)
+    assert d["far_field_cost"]["saving_s"] > F.PAY_MARGIN * d["far_field_cost"]["cost_s"]
+    sub = np.arange(0, len(pts), 12)  # 48 receivers against the z-buffer reference
+    ref = compute_irradiance(lamp, pts[sub], nrm[sub], flux_lm=FLUX, method="focused", resolution=192).irradiance
+    rel = res.irradiance[sub] / ref - 1
+    assert np.sqrt(np.mean(rel ** 2)) <= 0.0053
+    est = res.error_estimate
+    assert est["rms"] is not None and est["rms"] <= TOL and "far field" in est["method"]
+
+
+def test_identical_lamp_elsewhere_shares_the_table(lamp, served):
+    pts, nrm, res = served
+    shift = np.array([5.0, -3.0, 1.0])
+    moved = lamp.transformed(offset=tuple(shift))
+    again = F.compute_irradiance_far(moved, pts + shift, nrm, flux_lm=FLUX, tolerance=TOL)
+    assert again.decisions["far_field_cost"]["table_directions_missing"] == 0
+    far = np.isnan(res.form_factor) & np.isnan(again.form_factor)  # looked up both times
+    assert far.sum() > 0.5 * len(pts)
+    np.testing.assert_allclose(again.irradiance[far], res.irradiance[far], rtol=1e-9)
+
+
+def test_declines_when_it_does_not_pay(lamp):
+    """Receivers all around, 1-3 m away: their look-ups need most of the table, which costs more
+    than computing 200 receivers."""
+    F.clear_memory_cache()
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(200, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    pts = d * rng.uniform(1.0, 3.0, (200, 1))
+    plan = F.plan_far_field(lamp, pts, -d, flux_lm=FLUX, tolerance=TOL, method="focused", resolution=48)
+    assert plan.decisions["far_field"].startswith("not used (cost)"), plan.decisions["far_field"]
+    assert plan.decisions["far_field_receivers"] == 0 and not plan.far.any()
+    c = plan.decisions["far_field_cost"]
+    assert c["table_directions_missing"] > 300 and c["saving_s"] < F.PAY_MARGIN * c["cost_s"]
+    # the receivers the pilot computed keep their values: the near field with the same settings
+    k = np.nonzero(plan.sampled)[0][:4]
+    ref = compute_irradiance(lamp, pts[k], -d[k], flux_lm=FLUX, method="focused", resolution=48).irradiance
+    assert np.all(np.isfinite(plan.values[plan.sampled]))
+    assert np.sum(np.isclose(plan.values[k], ref, rtol=1e-12)) >= 1
+
+
+def test_declines_few_or_near_receivers(lamp):
+    pts, nrm = _patch(5)  # 25 receivers: fewer than the validation sample
+    res = F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL)
+    assert res.decisions["far_field"].startswith("not used (cost): 25 receivers")
+    plain = compute_irradiance(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL)
+    np.testing.assert_array_equal(res.irradiance, plain.irradiance)
+    near, nn = _patch(20, x0=0.05, z=-0.1)  # 0.1-1.1 m: inside the prior distance (~0.4 m) for most
+    near = near[np.linalg.norm(near, axis=1) < 0.3]
+    res = F.compute_irradiance_far(lamp, near, nn[:len(near)], flux_lm=FLUX, tolerance=TOL)
+    assert res.decisions["far_field"].startswith("not used (cost): 0 receivers beyond")
+
+
+def test_declines_when_an_occluder_is_in_the_way(lamp):
+    pts, nrm = _patch()
+    plate = box((1.0, -1.0, -1.0), (4.0, 1.0, -0.99), name="plate")  # between the lamp and the patch
+    plan = F.plan_far_field(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL, occluders=(plate,), method="focused",
+                            resolution=48)
+    assert plan.decisions["far_field"].startswith("not used (cost): 0 receivers"), plan.decisions["far_field"]
+    aside = box((-4.0, -1.0, -1.0), (-1.0, 1.0, -0.99), name="aside")  # on the other side of the lamp
+    plan = F.plan_far_field(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL, occluders=(aside,), method="focused",
+                            resolution=48, far_field=0.01)
+    assert plan.decisions["far_field"].startswith("table look-up"), plan.decisions["far_field"]
+
+
+def test_unblocked_is_conservative_and_not_blind():
+    centre, radius = np.zeros(3), 0.05
+    p = np.array([[2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [-2.0, 0.0, -2.0]])
+    n = np.tile([0.0, 0.0, 1.0], (3, 1))
+    floor = box((-5, -5, -2.2), (5, 5, -2.1), name="floor")  # under the receivers: behind their plane
+    ceiling = box((-5, -5, 1.0), (5, 5, 1.1), name="ceiling")  # lamp and receivers on one side of it
+    assert F.unblocked(p, n, centre, radius, [floor, ceiling]).all()
+    # a small box on the segment from the first receiver to the lamp blocks it, not the third
+    block = box((0.95, -0.02, -1.05), (1.05, 0.02, -0.95), name="block")
+    assert list(F.unblocked(p, n, centre, radius, [block])) == [False, False, True]
+    # a box grazing the cone's edge (inside the lamp sphere's shadow cone, off the axis) blocks too
+    graze = box((0.99, 0.02, -1.0), (1.01, 0.04, -0.98), name="graze")
+    assert not F.unblocked(p[:1], n[:1], centre, radius, [graze])[0]
+
+
+def test_forced_error_budget_too_small_declines_on_error(lamp):
+    pts, nrm = _patch(12)
+    res = F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, far_field=1e-5)
+    assert res.decisions["far_field"].startswith("not used (error)"), res.decisions["far_field"]
+    assert res.decisions["far_field_receivers"] == 0
+    assert np.isfinite(res.irradiance).all()
+
+
+def test_hand_settings_and_off_skip_it(lamp):
+    pts, nrm = _patch(8)
+    for kw, why in ((dict(far_field="off"), "off"), (dict(method="focused"), "method or resolution"),
+                    (dict(exitance_w_m2=1.0), "needs a flux")):
+        k = dict(flux_lm=FLUX, **kw) if "exitance_w_m2" not in kw else kw
+        res = F.compute_irradiance_far(lamp, pts, nrm, **k)
+        assert why in res.decisions["far_field"] and res.decisions["far_field_receivers"] == 0
+
+
+def test_direct_job_reports_the_decision(lamp, served):
+    from solver.solves.radiosity import direct_job
+    pts, nrm, _ = served
+    irr, dec, method, res = direct_job((lamp, pts, nrm, dict(flux_lm=FLUX, occluders=(), method="auto",
+                                                             resolution=None, tolerance=TOL)))
+    assert dec["far_field"].startswith("table look-up") and dec["far_field_receivers"] > 0.8 * len(pts)
+    assert np.isfinite(irr).all()
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "solver", "irradiance", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_cli_reports_and_switches_off(tmp_path, lamp):
+    from solver.formats.meshio import write_obj
+    write_obj(tmp_path / "lamp.obj", lamp)
+    pts, nrm = _patch(8)
+    rows = ["x,y,z,nx,ny,nz"] + [",".join(f"{v:.6g}" for v in (*p, *q)) for p, q in zip(pts, nrm)]
+    (tmp_path / "p.csv").write_text("\n".join(rows) + "\n")
+    base = ["--emitter", tmp_path / "lamp.obj", "--flux-lm", FLUX, "--receivers", tmp_path / "p.csv", "--quiet",
+            "--no-cache"]
+    r = _cli(*base, "--out", tmp_path / "a.csv", "--json", tmp_path / "a.json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "a.json").read_text())["decisions"]
+    assert d["far_field"].startswith("not used (cost)") and d["far_field_receivers"] == 0  # 64 receivers
+    r = _cli(*base, "--no-far-field", "--out", tmp_path / "b.csv", "--json", tmp_path / "b.json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "b.json").read_text())["decisions"]["far_field"] == "not used: off (--no-far-field)"
+    r = _cli(*base, "--no-far-field", "--far-field", "0.01", "--out", tmp_path / "c.csv")
+    assert r.returncode == 2 and "not allowed with" in r.stderr and not (tmp_path / "c.csv").exists()
