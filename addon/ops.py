@@ -6,7 +6,7 @@ A computation (a Job) has three phases, so that Cancel or an error leaves the sc
     solve(inputs)    -> Outcome    a generator: the solver in chunks, the escape efficiency, the
                                    lightmaps; numpy only, yields (fraction, status) as it goes.
                                    One lamp, no grid, Interreflections off: the direct solver
-                                   (solver.irradiance_steps, with the tolerance); otherwise the
+                                   (farfield.far_field_steps, with the tolerance); otherwise the
                                    scene radiosity (solver.scene_steps: several lamps, grids,
                                    every surface blocking and reflecting, the energy balance)
     results.apply()                write the files, then the attributes and result copies
@@ -28,6 +28,7 @@ import numpy as np
 from .. import solver
 from ..solver.solves.accuracy import DEFAULT_TOLERANCE
 from ..solver.solves.escape import escape_steps
+from ..solver.solves.farfield import far_field_steps
 from ..solver.formats.lightmap import bake_lightmap, coverage
 from ..solver.mesh import Mesh
 from ..solver.stats import summary
@@ -302,7 +303,8 @@ def _solve_direct(inp: Inputs):
     # by hand is used as is, without the pilot an estimate would cost
     tol = inp.tolerance if inp.resolution is None and inp.method in ("auto", "focused", "hemicube") else None
     yield 0.0, f"Illuminance at {len(points)} points"
-    irr = yield from _stepped(solver.irradiance_steps(
+    # auto may serve the far receivers from the lamp's own intensity table (decisions far_field)
+    irr = yield from _stepped(far_field_steps(
         e.mesh, points, normals, **e.flux, occluders=inp.occluders, method=inp.method,
         resolution=inp.resolution, emitter_patch_size_m=e.patch_size_m, tolerance=tol),
         0.0, share, "Illuminance, points")

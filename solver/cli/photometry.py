@@ -4,7 +4,9 @@ Type C in the mesh's own coordinates: gamma 0 = -z (nadir), gamma 180 = +z, C0 =
 (solves/photometry.py). Writes OUT.ies (LM-63-2019, absolute photometry unless --relative), and
 optionally OUT.ldt (EULUMDAT, cd/klm), OUT.png (polar plot of C0-C180 and C90-C270 in cd/klm, needs
 matplotlib) and SUMMARY.json (flux_emitted, flux_out, efficiency, max_intensity_cd, beam_angle_deg,
-c_step, gamma_step, symmetry, photometric_centre, photometric_distance_m, ...). The photometric
+c_step, gamma_step, symmetry, photometric_centre, photometric_distance_m, error_estimate, ...).
+--tolerance REL picks the resolution for that relative RMS error of the table (photometry.choose_
+resolution); --resolution fixes it (then, with --tolerance, only estimated). The photometric
 distance (near field against the file on spheres of test points) is computed unless --no-distance.
 """
 from __future__ import annotations
@@ -22,7 +24,7 @@ from ..formats.meshio import UNITS
 from ..solves.photometry import (PHOTOMETRY_METHODS, SYMMETRIES, check_steps, compute_photometry,
                                  downward_flux, photometric_distance)
 from .common import (Console, Progress, check_outputs, decisions_text, json_writer, load_emitter,
-                     load_mesh, positive_float, resolution_arg, write_outputs)
+                     load_mesh, positive_float, resolution_arg, tolerance_arg, write_outputs)
 
 NAME = "photometry"
 
@@ -45,6 +47,9 @@ def add_parser(sub):
                    help="gamma angle step, must divide 180 (default 2.5)")
     p.add_argument("--resolution", type=resolution_arg, metavar="N",
                    help="pixels across the lamp's bounding sphere per view (default 128)")
+    p.add_argument("--tolerance", type=tolerance_arg, default=None, metavar="REL",
+                   help="target relative RMS error of the table (of its maximum), e.g. 0.005: picks the "
+                        "resolution by a pilot at two resolutions (default: resolution 128, not estimated)")
     p.add_argument("--method", choices=PHOTOMETRY_METHODS, default="auto",
                    help="auto (analytic for a convex lamp without occluders), zbuffer, analytic")
     p.add_argument("--symmetry", choices=SYMMETRIES, default="auto",
@@ -134,7 +139,7 @@ def run(args, console: Console) -> int:
         result = compute_photometry(emitter, flux_lm=args.flux_lm, flux_w=args.flux_w, occluders=occluders,
                                     c_step_deg=args.c_step, gamma_step_deg=args.gamma_step,
                                     resolution=args.resolution, symmetry=args.symmetry, progress=progress,
-                                    method=args.method)
+                                    method=args.method, tolerance=args.tolerance)
     finally:
         progress.finish()
     console.info(f"table: {result.method}" + (f" {result.resolution} px" if result.resolution else "")
@@ -173,7 +178,8 @@ def run(args, console: Console) -> int:
            "photometric_centre": result.photometric_centre,
            "photometric_distance_m": result.photometric_distance_m,
            "size_m": result.size_m, "method": result.method, "resolution": result.resolution,
-           "decisions": result.decisions, "seconds": seconds, "table_seconds": result.seconds,
+           "decisions": result.decisions, "error_estimate": result.error_estimate,
+           "seconds": seconds, "table_seconds": result.seconds,
            "convention": "Type C: gamma 0 = -z (nadir), gamma 180 = +z, C0 = +x, C90 = +y",
            "photometry": "relative" if args.relative else "absolute"}
     if dist is not None:
@@ -183,7 +189,8 @@ def run(args, console: Console) -> int:
     doc["inputs"] = {"emitter": str(args.emitter), "occluders": [str(o) for o in args.occluder],
                      "unit": args.unit, "flux_lm": args.flux_lm, "flux_w": args.flux_w,
                      "flip_normals": args.flip_normals, "requested_symmetry": args.symmetry,
-                     "requested_method": args.method}
+                     "requested_method": args.method, "requested_resolution": args.resolution,
+                     "tolerance": args.tolerance}
     if args.json:
         files[args.json] = json_writer(doc)
     write_outputs(files)
@@ -194,6 +201,11 @@ def run(args, console: Console) -> int:
     beam = "n/a" if result.beam_angle_deg is None else f"{result.beam_angle_deg:.1f} deg"
     print(f"max intensity {result.max_intensity_cd:.5g} {u} at C {c:g}, gamma {g:g}; beam angle {beam}; "
           f"symmetry {result.symmetry}")
+    est = result.error_estimate
+    if est.get("rms") is not None:
+        print(f"estimated table error: RMS {100 * est['rms']:.2g} %, max {100 * est['max']:.2g} % of I_max"
+              + (f" (tolerance {100 * args.tolerance:g} %)" if args.tolerance else "")
+              + (f"; resolution {result.resolution}" if result.resolution else ""))
     if dist is not None:
         pd = dist.photometric_distance_m
         print("photometric distance (1 %): " + (f"{pd:.4g} m" if pd is not None else

@@ -69,7 +69,7 @@ REF_MIN_RESOLUTION = 128  # reference of the validation (at least DISTANCE_NEAR_
 # of its receivers instead of ~90 %: the reference's own error used up the budget)
 REF_FACTOR = 2.0
 PAY_MARGIN = 1.2  # the saving must exceed the cost by this factor (timings are noisy)
-BATCH = 256  # table directions per progress step
+BATCH = 64  # table directions per progress step (Blender's modal timer gets control back between)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -310,10 +310,16 @@ def _switch_distance(dist, rel, judged, budget):
     return float(d[k]), float(np.sqrt(tail_ms[k])), float(r[k:].max())
 
 
-def plan_far_field(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occluders=(),
-                   method="focused", resolution=48, near_resolution=None, tolerance=None,
-                   far_field="auto", table_resolution=None, cache_dir=None, workers=1,
-                   progress=None) -> FarPlan:
+def plan_far_field(emitter: Mesh, points, normals, *, progress=None, **kw) -> FarPlan:
+    """plan_steps driven to the end; progress(done, total) over the table directions, returning
+    False cancels (Cancelled)."""
+    from .direct import run_steps
+    return run_steps(plan_steps(emitter, points, normals, **kw), progress)
+
+
+def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occluders=(),
+               method="focused", resolution=48, near_resolution=None, tolerance=None,
+               far_field="auto", table_resolution=None, cache_dir=None, workers=1):
     """Which receivers the lamp's intensity table serves (module docstring), with their values.
 
     method / resolution / near_resolution: the near-field settings the other receivers will be
@@ -322,8 +328,7 @@ def plan_far_field(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None,
     decide), 'off', or a number: the far receivers' RMS budget, taken whatever the cost.
     workers: processes the near receivers will be spread over (the table is rendered in one: the
     saving in wall-clock time is the receivers' time / workers).
-    progress(done, total) over the table directions; returning False cancels (Cancelled)."""
-    from ..errors import Cancelled
+    A generator: yields (done, total) table directions while rendering; returns the FarPlan."""
     t0 = time.perf_counter()
     p, n = _check_receivers(points, normals)
     dec = {}
@@ -419,8 +424,7 @@ def plan_far_field(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None,
     for s in range(0, len(missing), BATCH):  # noqa: B007
         part = missing[s:s + BATCH]
         flat[part] = _render(ctx, part, nc, ng, table_resolution)
-        if progress is not None and progress(min(s + BATCH, len(missing)), len(missing)) is False:
-            raise Cancelled(f"cancelled after {s + len(part)} of {len(missing)} table directions")
+        yield min(s + BATCH, len(missing)), len(missing)
     _save(key, table, cache_dir)
     dec["far_field_table"] = (f"C {C_STEP:g} / gamma {GAMMA_STEP:g} degrees, resolution {table_resolution}, "
                               f"{int(np.isfinite(flat).sum())} of {flat.size} directions rendered "
@@ -531,9 +535,15 @@ def far_field_steps(emitter: Mesh, points, normals, *, far_field="auto", cache_d
         ctx, p, n, len(occluders), kw.get("method", "auto"), kw.get("resolution"), m, kw.get("tolerance"),
         kw.get("near_resolution"), kw.get("estimate_error", False))
     yield 0, len(p)
-    plan = plan_far_field(emitter, p, n, flux_lm=kw.get("flux_lm"), flux_w=kw.get("flux_w"), occluders=occluders,
-                          method=method, resolution=res_n, near_resolution=near_res, tolerance=kw.get("tolerance"),
-                          far_field=far_field, cache_dir=cache_dir)
+    gen = plan_steps(emitter, p, n, flux_lm=kw.get("flux_lm"), flux_w=kw.get("flux_w"), occluders=occluders,
+                     method=method, resolution=res_n, near_resolution=near_res, tolerance=kw.get("tolerance"),
+                     far_field=far_field, cache_dir=cache_dir)
+    try:
+        while True:
+            next(gen)
+            yield 0, len(p)  # table directions: no receiver done yet
+    except StopIteration as stop:
+        plan = stop.value
     rest = ~(plan.far | plan.sampled)
     near = None
     unit = "lux" if kw.get("flux_lm") is not None else "W/m2"

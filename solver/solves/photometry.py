@@ -59,6 +59,8 @@ class PhotometryResult:
     resolution: int | None = DEFAULT_RESOLUTION  # None for analytic
     decisions: dict = field(default_factory=dict)
     seconds: float = 0.0
+    # {rms, max (relative to I_max), method}: with a tolerance (choose_resolution); rms None otherwise
+    error_estimate: dict = field(default_factory=lambda: {"rms": None, "max": None, "method": "not estimated"})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -216,9 +218,69 @@ def _expand(c_deg, gamma_deg, c_needed, values, n_inner, symmetry):
     return table
 
 
+# ---------------------------------------------------------------------------------------------
+# the resolution a tolerance asks for (issue 11 item 1)
+
+# pilot resolutions: N/2 and N; the error model of solves/accuracy.py (pixel error ~ N^-p, p ~ 1.5
+# for edge aliasing); error at N = PILOT_K x the RMS difference between N/2 and N (Richardson
+# step: 1 / (2^p - 1) = 0.55 if systematic, 1 / sqrt(1 + 2^2p) = 0.33 if random between
+# resolutions, as the offset pixel grids make it here; tests/test_photometry_tolerance.py checks it
+# against resolution 512)
+RESOLUTION_LADDER = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024)
+PILOT_TOP = 64
+PILOT_K = 0.5
+PILOT_ORDER = 1.5
+PILOT_DIRECTIONS = 96  # table directions in the pilot (every k-th of those to be rendered)
+PILOT_ORDER_RANGE = (1.0, 2.0)
+PILOT_MAX_TOP = 256  # finer pilots cost more than they tell
+
+
+def _pilot_fit(ctx, dirs, m, top, report=None):
+    """{top, rms, max} error of the table at `top` relative to its maximum, from N/2 and N."""
+    depth_r = float(np.sqrt((ctx.all_vertices ** 2).sum(1).max()))
+    vals = [visible_radiance_area(dirs, ctx.all_vertices, ctx.all_tri_idx, ctx.n_emit_vertices, ctx.n_emit,
+                                  ctx.emit_normals, m / np.pi, ctx.radius, r, cull_back=ctx.closed,
+                                  depth_radius=depth_r) for r in (top // 2, top)]
+    peak = max(float(vals[1].max()), 1e-300)
+    diff = PILOT_K * np.abs(vals[0] - vals[1]) / peak
+    return {"top": top, "rms": float(np.sqrt(np.mean(diff ** 2))), "max": float(diff.max())}
+
+
+def choose_resolution(ctx, dirs, m, tolerance):
+    """(resolution, error_estimate) meeting a relative RMS error (of I_max) over the table: a pilot
+    at PILOT_TOP / 2 and PILOT_TOP on a spread sample of the directions, extrapolated as N^-p to
+    the coarsest ladder resolution that meets it; a second pilot there (and the order measured
+    between the two) when that is finer than the first."""
+    from .accuracy import check_tolerance
+    tol = check_tolerance(tolerance)
+    sub = dirs[np.linspace(0, len(dirs) - 1, min(PILOT_DIRECTIONS, len(dirs))).astype(np.int64)]
+    fit = _pilot_fit(ctx, sub, m, PILOT_TOP)
+    order, pilots = PILOT_ORDER, [fit]
+    for _ in range(2):
+        res = min(_cheapest(fit, order, tol), PILOT_MAX_TOP)
+        if res <= fit["top"]:
+            break
+        nxt = _pilot_fit(ctx, sub, m, res)
+        if fit["rms"] > 0 and nxt["rms"] > 0:
+            order = float(np.clip(np.log(fit["rms"] / nxt["rms"]) / np.log(nxt["top"] / fit["top"]),
+                                  *PILOT_ORDER_RANGE))
+        fit = nxt
+        pilots.append(fit)
+    res = _cheapest(fit, order, tol)
+    scale = (fit["top"] / res) ** order
+    how = (f"pilot on {len(sub)} directions at " + ", ".join(f"{f['top'] // 2} and {f['top']}" for f in pilots)
+           + f": error = {PILOT_K} x their RMS difference relative to I_max, scaled as N^-{order:.2f}")
+    return res, {"rms": fit["rms"] * scale, "max": fit["max"] * scale, "method": how, "relative_to": "I_max"}
+
+
+def _cheapest(fit, order, tol):
+    ok = [r for r in RESOLUTION_LADDER if fit["rms"] * (fit["top"] / r) ** order <= tol]
+    return ok[0] if ok else RESOLUTION_LADDER[-1]
+
+
 def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=(), c_step_deg=5.0,
                        gamma_step_deg=2.5, resolution=None, symmetry="auto", progress=None,
-                       patch_exitance=None, method="auto") -> PhotometryResult:
+                       patch_exitance=None, method="auto", tolerance=None) -> PhotometryResult:
     """Type C intensity table of an emitter (module docstring) with its flux balance.
 
     Exactly one of flux_lm (table in cd), flux_w (W/sr) or patch_exitance (W/m2 per emitter
@@ -230,6 +292,9 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
     method: auto (analytic when nothing can hide anything: a flat or closed convex emitter and no
     occluders; else zbuffer), zbuffer (orthographic views, formfactors/ortho.py) or analytic
     (sum of L A max(0, n . d) over the emitter's triangles, ignoring every occlusion).
+    tolerance: with method zbuffer (or auto choosing it) and no resolution, the target relative RMS
+    error of the table (relative to I_max): choose_resolution picks the resolution and
+    result.error_estimate says what it expects.
     progress(done, total) returning False cancels (raises Cancelled).
     """
     t0 = time.perf_counter()
@@ -240,6 +305,9 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
     nc, ng = check_steps(c_step_deg, gamma_step_deg, symmetry)
     c_step, g_step = 360.0 / nc, 180.0 / ng
     n = DEFAULT_RESOLUTION if resolution is None else resolution
+    if tolerance is not None:
+        from .accuracy import check_tolerance
+        check_tolerance(tolerance)
     if isinstance(n, (bool, np.bool_)) or not float(n).is_integer() or not (
             RESOLUTION_RANGE[0] <= int(n) <= RESOLUTION_RANGE[1]):
         raise SolverError(f"resolution must be an integer in {RESOLUTION_RANGE[0]}..{RESOLUTION_RANGE[1]}, "
@@ -271,9 +339,21 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
         decisions["visibility"] = ("skipped: the emitter is flat or closed and convex, analytic is exact"
                                    if method == "analytic" else "z-buffer: the emitter can shadow itself"
                                    if not ctx.convex else "z-buffer: occluders are present")
+    estimate = {"rms": None, "max": None, "method": "not estimated (no tolerance given)"}
     if method == "analytic":
         values = _analytic_intensity(dirs, ctx.emit_normals, ctx.emit_areas * m / np.pi, report)
+        if ctx.convex and not occluders:
+            estimate = {"rms": 0.0, "max": 0.0, "method": "exact (analytic, nothing hidden)"}
     else:
+        if tolerance is not None and resolution is None:
+            n, estimate = choose_resolution(ctx, dirs, m, tolerance)
+            decisions["resolution"] = f"{n} for tolerance {tolerance:g} (relative RMS of I_max)"
+        elif tolerance is not None:
+            fit = _pilot_fit(ctx, dirs[np.linspace(0, len(dirs) - 1, min(PILOT_DIRECTIONS, len(dirs))).astype(
+                np.int64)], m, n)
+            estimate = {"rms": fit["rms"], "max": fit["max"], "relative_to": "I_max",
+                        "method": f"pilot at {n // 2} and {n} (resolution given by hand): error = {PILOT_K} x "
+                                  "their RMS difference relative to I_max"}
         depth_r = float(np.sqrt((ctx.all_vertices ** 2).sum(1).max()))
         values = visible_radiance_area(dirs, ctx.all_vertices, ctx.all_tri_idx, ctx.n_emit_vertices,
                                        ctx.n_emit, ctx.emit_normals, m / np.pi, ctx.radius, n,
@@ -298,7 +378,7 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
         beam_angle_deg=beam_angle(c_deg, gamma_deg, table), c_step=c_step, gamma_step=g_step,
         symmetry=symmetry, photometric_centre=(0.5 * (lo + hi)).tolist(), photometric_distance_m=None,
         size_m=(hi - lo).tolist(), method=method, resolution=n if method == "zbuffer" else None,
-        decisions=decisions, seconds=time.perf_counter() - t0)
+        decisions=decisions, seconds=time.perf_counter() - t0, error_estimate=estimate)
 
 
 def _analytic_intensity(dirs, normals, la, report, chunk=2_000_000):
