@@ -4,6 +4,9 @@ distance plot) and the far-field shortcut on a room grid.
 
     .venv/bin/python bench/photometry.py            # full run (about 10 min on an idle 2-core machine)
     .venv/bin/python bench/photometry.py --quick    # coarse smoke run, writes out/bench-photometry-quick/
+    .venv/bin/python bench/photometry.py --auto-far-field [--sizes 30,100]
+        # auto's far-field decision (solves/farfield.py) on room grids, against plain auto and a
+        # focused-192 reference; writes OUT/photometry_far_field.json
 
 Writes OUT/photometry_bench.json (every number) and OUT/photometry_distance.png; OUT is docs/ unless
 --out is given. Every time is wall clock on one core (BLAS single-threaded), with the load average.
@@ -105,13 +108,72 @@ def room(lamp, table, dist_m, quick):
             "auto_rms_rel_error": float(np.sqrt((rel_auto ** 2).mean()))}
 
 
+def auto_far_field(sizes, out, tol=0.005, ref_sample=200):
+    """Floor grids 1 m below the spiral (5 x 5 m: receivers 1.0-3.7 m away), k x k receivers:
+    compute_irradiance (auto, tolerance) against compute_irradiance_far (auto's far-field decision;
+    cold: the table not cached; warm: a second run, the table in memory), one process each, and
+    both against focused 192 on ref_sample receivers spread over the grid."""
+    from solver.solves import farfield
+    lamp = read_mesh(ROOT / LAMPS["spiral_cfl"])
+    centre = 0.5 * (lamp.vertices.min(0) + lamp.vertices.max(0))
+    doc = {"command": f"bench/photometry.py --auto-far-field --sizes {','.join(map(str, sizes))}",
+           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "tolerance": tol, "grids": []}
+    for k in sizes:
+        x = np.linspace(-2.5, 2.5, k)
+        xx, yy = np.meshgrid(x, x)
+        pts = np.stack([xx.ravel(), yy.ravel(), np.full(k * k, -1.0)], 1) + centre
+        nrm = np.tile([0.0, 0.0, 1.0], (k * k, 1))
+        rec = {"receivers": k * k}
+        la = load()
+        t = time.perf_counter()
+        plain = compute_irradiance(lamp, pts, nrm, flux_lm=FLUX, tolerance=tol)
+        rec.update(plain_seconds=time.perf_counter() - t, plain_load=[la, load()],
+                   plain_method=f"{plain.method} {plain.resolution}", plain_estimate=plain.error_estimate["rms"])
+        for run in ("cold", "warm"):
+            if run == "cold":
+                farfield.clear_memory_cache()
+            la = load()
+            t = time.perf_counter()
+            far = farfield.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, tolerance=tol)
+            rec[f"far_{run}_seconds"] = time.perf_counter() - t
+            rec[f"far_{run}_load"] = [la, load()]
+            rec[f"far_{run}_decision"] = far.decisions["far_field"]
+            rec[f"far_{run}_receivers"] = far.decisions["far_field_receivers"]
+            rec[f"far_{run}_cost"] = far.decisions.get("far_field_cost")
+        rec["far_estimate"] = far.error_estimate["rms"]
+        sub = np.linspace(0, k * k - 1, min(ref_sample, k * k)).astype(int)
+        ref = compute_irradiance(lamp, pts[sub], nrm[sub], flux_lm=FLUX, method="focused", resolution=192).irradiance
+        served = np.isnan(far.form_factor[sub])
+        for name, e in (("plain", plain.irradiance[sub]), ("far", far.irradiance[sub])):
+            rel = e / ref - 1
+            rec[f"{name}_rms"], rec[f"{name}_max"] = float(np.sqrt(np.mean(rel ** 2))), float(np.abs(rel).max())
+        rel = far.irradiance[sub][served] / ref[served] - 1
+        rec["served_in_reference_sample"] = int(served.sum())
+        rec["served_rms"] = float(np.sqrt(np.mean(rel ** 2))) if served.any() else None
+        rec["served_max"] = float(np.abs(rel).max()) if served.any() else None
+        rec["speed_up_cold"] = rec["plain_seconds"] / rec["far_cold_seconds"]
+        rec["speed_up_warm"] = rec["plain_seconds"] / rec["far_warm_seconds"]
+        doc["grids"].append(rec)
+        print(f"{k * k} receivers: plain {rec['plain_seconds']:.1f} s (load {rec['plain_load'][0]:.1f}), "
+              f"far cold {rec['far_cold_seconds']:.1f} s / warm {rec['far_warm_seconds']:.1f} s "
+              f"(load {rec['far_cold_load'][0]:.1f}), served {rec['far_cold_receivers']}; vs focused 192: "
+              f"plain RMS {rec['plain_rms']:.3%} max {rec['plain_max']:.2%}, far RMS {rec['far_rms']:.3%} "
+              f"max {rec['far_max']:.2%} (estimate {rec['far_estimate']}); {rec['far_cold_decision']}", flush=True)
+        (out / "photometry_far_field.json").write_text(json.dumps(doc, indent=2, default=float) + "\n")
+    print(f"wrote {out / 'photometry_far_field.json'}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out")
+    ap.add_argument("--auto-far-field", action="store_true", help="only auto's far-field decision on room grids")
+    ap.add_argument("--sizes", default="30,100", help="grid sizes k (k x k receivers) for --auto-far-field")
     args = ap.parse_args(argv)
     out = Path(args.out or (ROOT / ("out/bench-photometry-quick" if args.quick else "docs")))
     out.mkdir(parents=True, exist_ok=True)
+    if args.auto_far_field:
+        return auto_far_field([int(s) for s in args.sizes.split(",")], out)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip()
     doc = {"command": "bench/photometry.py" + (" --quick" if args.quick else ""), "commit": commit,
