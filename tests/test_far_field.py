@@ -36,7 +36,7 @@ def lamp():
     return stick_lamp(2, segments_per_leg=6, segments_per_bend=4, segments_around=8)
 
 
-def _patch(nx=24, x0=2.0, z=-2.0):
+def _patch(nx=30, x0=2.0, z=-2.0):
     xs, ys = np.linspace(x0, x0 + 1.0, nx), np.linspace(-0.5, 0.5, nx)
     X, Y = np.meshgrid(xs, ys)
     pts = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
@@ -56,7 +56,7 @@ def test_auto_uses_the_table_where_it_pays_within_the_tolerance(lamp, served):
     assert d["far_field"].startswith("table look-up beyond"), d["far_field"]
     assert d["far_field_receivers"] >= 0.8 * len(pts)
     assert d["far_field_cost"]["saving_s"] > F.PAY_MARGIN * d["far_field_cost"]["cost_s"]
-    sub = np.arange(0, len(pts), 12)  # 48 receivers against the z-buffer reference
+    sub = np.arange(0, len(pts), 18)  # 50 receivers against the z-buffer reference
     ref = compute_irradiance(lamp, pts[sub], nrm[sub], flux_lm=FLUX, method="focused", resolution=192).irradiance
     rel = res.irradiance[sub] / ref - 1
     assert np.sqrt(np.mean(rel ** 2)) <= 0.0053
@@ -64,15 +64,16 @@ def test_auto_uses_the_table_where_it_pays_within_the_tolerance(lamp, served):
     assert est["rms"] is not None and est["rms"] <= TOL and "far field" in est["method"]
 
 
-def test_identical_lamp_elsewhere_shares_the_table(lamp, served):
-    pts, nrm, res = served
+def test_identical_lamp_elsewhere_shares_the_table(lamp):
+    pts, nrm = _patch()
+    kw = dict(flux_lm=FLUX, tolerance=TOL, method="focused", resolution=48)
+    first = F.plan_far_field(lamp, pts, nrm, **kw)
     shift = np.array([5.0, -3.0, 1.0])
-    moved = lamp.transformed(offset=tuple(shift))
-    again = F.compute_irradiance_far(moved, pts + shift, nrm, flux_lm=FLUX, tolerance=TOL)
+    again = F.plan_far_field(lamp.transformed(offset=tuple(shift)), pts + shift, nrm, **kw)
     assert again.decisions["far_field_cost"]["table_directions_missing"] == 0
-    far = np.isnan(res.form_factor) & np.isnan(again.form_factor)  # looked up both times
-    assert far.sum() > 0.5 * len(pts)
-    np.testing.assert_allclose(again.irradiance[far], res.irradiance[far], rtol=1e-9)
+    both = first.far & again.far
+    assert both.sum() > 0.5 * len(pts)
+    np.testing.assert_allclose(again.values[both], first.values[both], rtol=1e-9)
 
 
 def test_declines_when_it_does_not_pay(lamp):

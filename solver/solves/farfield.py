@@ -64,10 +64,11 @@ MIN_TAIL = 8  # sample receivers beyond d* needed to judge it
 PILOT_DIRECTIONS = (4, 12)  # two batches: the slope is the cost per direction
 PILOT_RECEIVERS = (4, 12)  # likewise per receiver
 REF_MIN_RESOLUTION = 128  # reference of the validation (at least DISTANCE_NEAR_RESOLUTION, photometry.py)
-# reference resolution >= this x the run's: its pixel error (N^-1.5) about a third of the run's, so
-# that the difference it measures is mostly the table's (at 1.5x the spiral's floor grid served 46 %
-# of its receivers instead of ~90 %: the reference's own error used up the budget)
-REF_FACTOR = 2.0
+# reference resolution >= this x the run's: its pixel error (N^-1.5) about half the run's. With
+# the minimum at 96 the spiral's floor grid (run at 64) was served only beyond 2.3 m: the
+# reference's own error used up much of the budget; at 2x a lamp run at 128 paid 0.1-0.3 s per
+# reference receiver (focused 256), as much as the table
+REF_FACTOR = 1.5
 PAY_MARGIN = 1.2  # the saving must exceed the cost by this factor (timings are noisy)
 BATCH = 64  # table directions per progress step (Blender's modal timer gets control back between)
 
@@ -84,6 +85,7 @@ class _Table:
 
 
 _MEMORY: dict = {}
+_TIMINGS: dict = {}  # (geometry key, run settings) -> (s per direction, s per receiver, s per reference)
 
 
 def geometry_key(emitter: Mesh, attached, resolution: int) -> str:
@@ -137,6 +139,7 @@ def user_cache_dir() -> str:
 
 def clear_memory_cache():
     _MEMORY.clear()
+    _TIMINGS.clear()
 
 
 def _nodes(p_rel: np.ndarray, nc: int, ng: int) -> tuple[np.ndarray, np.ndarray]:
@@ -370,51 +373,38 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     missing = nodes[np.isnan(table.unit_area.ravel()[nodes])]
     ctx = build_context(emitter, attached)
     flat = table.unit_area.reshape(-1)
-    # cost pilot (slopes between two batch sizes, so that per-call set-up does not count): a few of
-    # the missing directions, a few eligible receivers at the run's own settings (kept as results)
-    t_dir = 0.0
-    if len(missing):
-        times = []
-        for k in PILOT_DIRECTIONS:
-            part, missing = missing[:k], missing[k:]
-            if not len(part):
-                break
-            t1 = time.perf_counter()
-            flat[part] = _render(ctx, part, nc, ng, table_resolution)
-            times.append((time.perf_counter() - t1, len(part)))
-        t_dir = _slope(times)
     from .accuracy import _sample
     idx_c = np.nonzero(cand)[0]
     sample = _sample(idx_c, SAMPLE + sum(PILOT_RECEIVERS), p - centre)
-    pilot_idx, sample = sample[::3][:sum(PILOT_RECEIVERS)], np.setdiff1d(sample, sample[::3][:sum(PILOT_RECEIVERS)])
+    pilot_idx = sample[::3][:sum(PILOT_RECEIVERS)]
+    sample = np.setdiff1d(sample, pilot_idx)
     flux = dict(flux_lm=flux_lm) if flux_lm is not None else dict(flux_w=flux_w)
     values = np.full(len(p), np.nan)
-    times, s0 = [], 0
-    for k in PILOT_RECEIVERS:
-        part = pilot_idx[s0:s0 + k]
-        s0 += k
-        t1 = time.perf_counter()
-        values[part] = compute_irradiance(emitter, p[part], n[part], **flux, occluders=occluders, method=method,
-                                          resolution=resolution, near_resolution=near_resolution).irradiance
-        times.append((time.perf_counter() - t1, len(part)))
-    t_rec = _slope(times)
     sampled = np.zeros(len(p), bool)
-    sampled[pilot_idx] = True
     ref_method = method if method == "analytic" else "focused"
     ref_res = None if method == "analytic" else reference_resolution(resolution or 48)
     ref_kw = dict(flux, occluders=occluders, method=ref_method, resolution=ref_res,
                   near_resolution=None if ref_res is None else 2 * ref_res)
-    first, sample = sample[:PILOT_RECEIVERS[0]], sample[PILOT_RECEIVERS[0]:]
-    t1 = time.perf_counter()
-    values[first] = compute_irradiance(emitter, p[first], n[first], **ref_kw).irradiance
-    fixed = max(0.0, times[0][0] - times[0][1] * t_rec)  # the per-call set-up of the production pilot
-    t_ref = max(t_rec, (time.perf_counter() - t1 - fixed) / len(first))
-    sampled[first] = True
+    tkey = (key, method, resolution, near_resolution, len(occluders))
+    if tkey in _TIMINGS:  # measured by an earlier call in this process (another block, the same lamp)
+        t_dir, t_rec, t_ref = _TIMINGS[tkey]
+        first = sample[:0]
+        timing = "measured earlier in this process"
+    else:
+        t_dir, t_rec, t_ref, first = _pilot(ctx, emitter, p, n, flux, occluders, method, resolution,
+                                            near_resolution, ref_kw, flat, missing, nc, ng, table_resolution,
+                                            pilot_idx, sample, values)
+        missing = missing[~np.isin(missing, np.nonzero(np.isfinite(flat))[0])]
+        sampled[pilot_idx] = True
+        sampled[first] = True
+        sample = sample[len(first):]
+        _TIMINGS[tkey] = (t_dir, t_rec, t_ref)
+        timing = "pilot"
     cost = len(missing) * t_dir + len(sample) * (t_ref - t_rec)
-    saving = (n_cand - len(sample) - len(pilot_idx) - len(first)) * t_rec / max(1, int(workers))
+    saving = (n_cand - int(sampled.sum()) - len(sample)) * t_rec / max(1, int(workers))
     dec["far_field_cost"] = {"eligible_receivers": n_cand, "table_directions_missing": int(len(missing)),
                              "s_per_direction": t_dir, "s_per_receiver": t_rec, "s_per_reference": t_ref,
-                             "workers": int(workers), "cost_s": cost, "saving_s": saving}
+                             "workers": int(workers), "cost_s": cost, "saving_s": saving, "timing": timing}
     if not forced and saving < PAY_MARGIN * cost:
         plan = _declined(len(p), f"the table ({len(missing)} more directions at {t_dir * 1e3:.3g} ms) and its "
                          f"check would cost {cost:.3g} s, the {n_cand} eligible receivers {saving:.3g} s "
@@ -458,6 +448,39 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     dec["far_field_distance_m"] = d_star
     est = {"rms": rms_f, "max": max_f, "count": int(far.sum()), "method": how}
     return FarPlan(far, sampled, values, dec, est, time.perf_counter() - t0)
+
+
+def _pilot(ctx, emitter, p, n, flux, occluders, method, resolution, near_resolution, ref_kw, flat, missing,
+           nc, ng, table_resolution, pilot_idx, sample, values):
+    """Cost pilot, timed as slopes between two batch sizes (so that per-call set-up does not
+    count): a few of the missing table directions (stored in flat), a few eligible receivers at
+    the run's own settings and a few at the reference's (stored in values: they are results).
+    Returns (s per direction, s per receiver, s per reference receiver, the reference receivers)."""
+    t_dir, times = 0.0, []
+    for k in PILOT_DIRECTIONS:
+        part, missing = missing[:k], missing[k:]
+        if not len(part):
+            break
+        t1 = time.perf_counter()
+        flat[part] = _render(ctx, part, nc, ng, table_resolution)
+        times.append((time.perf_counter() - t1, len(part)))
+    if times:
+        t_dir = _slope(times)
+    times, s0 = [], 0
+    for k in PILOT_RECEIVERS:
+        part = pilot_idx[s0:s0 + k]
+        s0 += k
+        t1 = time.perf_counter()
+        values[part] = compute_irradiance(emitter, p[part], n[part], **flux, occluders=occluders, method=method,
+                                          resolution=resolution, near_resolution=near_resolution).irradiance
+        times.append((time.perf_counter() - t1, len(part)))
+    t_rec = _slope(times)
+    first = sample[:PILOT_RECEIVERS[0]]
+    t1 = time.perf_counter()
+    values[first] = compute_irradiance(emitter, p[first], n[first], **ref_kw).irradiance
+    fixed = max(0.0, times[0][0] - times[0][1] * t_rec)  # the per-call set-up of the production pilot
+    t_ref = max(t_rec, (time.perf_counter() - t1 - fixed) / len(first))
+    return t_dir, t_rec, t_ref, first
 
 
 def combine_estimates(near: dict, n_near: int, far: dict | None, n_far: int) -> dict:
