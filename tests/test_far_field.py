@@ -66,7 +66,8 @@ def test_auto_uses_the_table_where_it_pays_within_the_tolerance(lamp, served):
 
 def test_identical_lamp_elsewhere_shares_the_table(lamp):
     pts, nrm = _patch()
-    kw = dict(flux_lm=FLUX, tolerance=TOL, method="focused", resolution=48)
+    # forced (the budget of auto at TOL), so that the cost's timing noise cannot decline it here
+    kw = dict(flux_lm=FLUX, far_field=F.FAR_SHARE * TOL, method="focused", resolution=48)
     first = F.plan_far_field(lamp, pts, nrm, **kw)
     shift = np.array([5.0, -3.0, 1.0])
     again = F.plan_far_field(lamp.transformed(offset=tuple(shift)), pts + shift, nrm, **kw)
@@ -89,11 +90,13 @@ def test_declines_when_it_does_not_pay(lamp):
     assert plan.decisions["far_field_receivers"] == 0 and not plan.far.any()
     c = plan.decisions["far_field_cost"]
     assert c["table_directions_missing"] > 300 and c["saving_s"] < F.PAY_MARGIN * c["cost_s"]
-    # the receivers the pilot computed keep their values: the near field with the same settings
-    k = np.nonzero(plan.sampled)[0][:4]
+    # the receivers the pilot computed keep their values, exactly those of the near field with the
+    # run's settings (a declined run equals plain compute_irradiance)
+    k = np.nonzero(plan.sampled)[0]
+    assert len(k) == sum(F.PILOT_RECEIVERS)
     ref = compute_irradiance(lamp, pts[k], -d[k], flux_lm=FLUX, method="focused", resolution=48).irradiance
-    assert np.all(np.isfinite(plan.values[plan.sampled]))
-    assert np.sum(np.isclose(plan.values[k], ref, rtol=1e-12)) >= 1
+    np.testing.assert_array_equal(plan.values[k], ref)
+    assert np.isnan(plan.values[~plan.sampled]).all()
 
 
 def test_declines_few_or_near_receivers(lamp):
@@ -140,7 +143,7 @@ def test_forced_error_budget_too_small_declines_on_error(lamp):
     res = F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, far_field=1e-5)
     assert res.decisions["far_field"].startswith("not used (error)"), res.decisions["far_field"]
     assert res.decisions["far_field_receivers"] == 0
-    assert np.isfinite(res.irradiance).all()
+    np.testing.assert_array_equal(res.irradiance, compute_irradiance(lamp, pts, nrm, flux_lm=FLUX).irradiance)
 
 
 def test_hand_settings_and_off_skip_it(lamp):

@@ -282,6 +282,16 @@ def _declined(n, why, kind, decisions, t0):
                    time.perf_counter() - t0)
 
 
+def _keep_production(plan, sampled, values, reference_idx):
+    """A declined plan keeps the pilot's receivers computed at the run's own settings, not those at
+    the reference's, so that a declined run gives exactly what plain compute_irradiance gives."""
+    sampled, values = sampled.copy(), values.copy()
+    sampled[reference_idx] = False
+    values[reference_idx] = np.nan
+    plan.sampled, plan.values = sampled, values
+    return plan
+
+
 def _slope(times) -> float:
     """Seconds per item from [(seconds, items), ...] of two batches (the fixed cost cancels);
     the mean when the batches are equal or the slope is not positive (noise)."""
@@ -409,8 +419,7 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
         plan = _declined(len(p), f"the table ({len(missing)} more directions at {t_dir * 1e3:.3g} ms) and its "
                          f"check would cost {cost:.3g} s, the {n_cand} eligible receivers {saving:.3g} s "
                          f"at {t_rec * 1e3:.3g} ms each", "cost", dec, t0)
-        plan.sampled, plan.values = sampled, values
-        return plan
+        return _keep_production(plan, sampled, values, first)
     for s in range(0, len(missing), BATCH):  # noqa: B007
         part = missing[s:s + BATCH]
         flat[part] = _render(ctx, part, nc, ng, table_resolution)
@@ -437,8 +446,7 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
         worst = float(np.sqrt(np.mean(rel[judged] ** 2))) if judged.any() else float("nan")
         plan = _declined(len(p), f"the table's RMS error on the sample ({worst:.2%} over all {len(sample)}) "
                          f"exceeds the budget {budget:.2%} at every distance", "error", dec, t0)
-        plan.sampled, plan.values = sampled, values
-        return plan
+        return _keep_production(plan, sampled, values, sample)
     d_star, rms_f, max_f = sw
     far = cand & (dist >= d_star) & ~sampled
     values[far] = lookup(table, centre, radiance, p[far], n[far])
