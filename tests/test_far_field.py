@@ -85,7 +85,11 @@ def test_declines_when_it_does_not_pay(lamp):
     d = rng.normal(size=(200, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     pts = d * rng.uniform(1.0, 3.0, (200, 1))
-    plan = F.plan_far_field(lamp, pts, -d, flux_lm=FLUX, tolerance=TOL, method="focused", resolution=48)
+    kw = dict(flux_lm=FLUX, tolerance=TOL, method="focused", resolution=48)
+    plan = F.plan_far_field(lamp, pts, -d, **kw)  # a priori: no pilot
+    assert "cannot pay" in plan.decisions["far_field"] and not plan.sampled.any()
+    # a coarser table passes the a-priori bound; the pilot's measured cost declines it
+    plan = F.plan_far_field(lamp, pts, -d, table_resolution=48, **kw)
     assert plan.decisions["far_field"].startswith("not used (cost)"), plan.decisions["far_field"]
     assert plan.decisions["far_field_receivers"] == 0 and not plan.far.any()
     c = plan.decisions["far_field_cost"]

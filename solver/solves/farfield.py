@@ -61,7 +61,7 @@ TABLE_NOISE_128 = 0.001
 C_STEP, GAMMA_STEP = 5.0, 2.5  # table steps (the photometry command's defaults)
 SAMPLE = 32  # validation receivers
 MIN_TAIL = 8  # sample receivers beyond d* needed to judge it
-PILOT_DIRECTIONS = (4, 12)  # two batches: the slope is the cost per direction
+PILOT_DIRECTIONS = (3, 9)  # two batches: the slope is the cost per direction
 PILOT_RECEIVERS = (4, 12)  # likewise per receiver
 REF_MIN_RESOLUTION = 128  # reference of the validation (at least DISTANCE_NEAR_RESOLUTION, photometry.py)
 # reference resolution >= this x the run's: its pixel error (N^-1.5) about half the run's. With
@@ -69,6 +69,11 @@ REF_MIN_RESOLUTION = 128  # reference of the validation (at least DISTANCE_NEAR_
 # reference's own error used up much of the budget; at 2x a lamp run at 128 paid 0.1-0.3 s per
 # reference receiver (focused 256), as much as the table
 REF_FACTOR = 1.5
+# a priori (before any pilot): a table direction at table resolution T costs at least DIR_COST_FLOOR
+# x a receiver's time x (T / N)^2 at the run's resolution N (measured t_dir / (t_rec (T/N)^2): 0.12-0.47
+# on the spiral, 0.6 on the coarse 2U stick, loaded machine), so fewer eligible receivers than
+# PAY_MARGIN x DIR_COST_FLOOR x (T / N)^2 x the missing directions x workers cannot pay
+DIR_COST_FLOOR = 0.1
 PAY_MARGIN = 1.2  # the saving must exceed the cost by this factor (timings are noisy)
 BATCH = 64  # table directions per progress step (Blender's modal timer gets control back between)
 
@@ -381,6 +386,10 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     table = _load(key, cache_dir, (nc, ng + 1))
     nodes, _ = _nodes(p[cand] - centre, nc, ng)
     missing = nodes[np.isnan(table.unit_area.ravel()[nodes])]
+    floor_ratio = DIR_COST_FLOOR * (table_resolution / (resolution or table_resolution)) ** 2
+    if not forced and n_cand < PAY_MARGIN * floor_ratio * len(missing) * max(1, int(workers)):
+        return _declined(len(p), f"{n_cand} eligible receivers cannot pay for {len(missing)} table directions "
+                         f"(a direction costs at least {floor_ratio:.2g} receivers; no pilot run)", "cost", dec, t0)
     ctx = build_context(emitter, attached)
     flat = table.unit_area.reshape(-1)
     from .accuracy import _sample
