@@ -90,7 +90,7 @@ class _Table:
 
 
 _MEMORY: dict = {}
-_TIMINGS: dict = {}  # (geometry key, run settings) -> (s per direction, s per receiver, s per reference)
+_TIMINGS: dict = {}  # (geometry key, table resolution) -> seconds per table direction
 
 
 def geometry_key(emitter: Mesh, attached, resolution: int) -> str:
@@ -404,21 +404,22 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     ref_res = None if method == "analytic" else reference_resolution(resolution or 48)
     ref_kw = dict(flux, occluders=occluders, method=ref_method, resolution=ref_res,
                   near_resolution=None if ref_res is None else 2 * ref_res)
-    tkey = (key, method, resolution, near_resolution, len(occluders))
-    if tkey in _TIMINGS:  # measured by an earlier call in this process (another block, the same lamp)
-        t_dir, t_rec, t_ref = _TIMINGS[tkey]
-        first = sample[:0]
-        timing = "measured earlier in this process"
-    else:
-        t_dir, t_rec, t_ref, first = _pilot(ctx, emitter, p, n, flux, occluders, method, resolution,
-                                            near_resolution, ref_kw, flat, missing, nc, ng, table_resolution,
-                                            pilot_idx, sample, values)
-        missing = missing[~np.isin(missing, np.nonzero(np.isfinite(flat))[0])]
-        sampled[pilot_idx] = True
-        sampled[first] = True
-        sample = sample[len(first):]
-        _TIMINGS[tkey] = (t_dir, t_rec, t_ref)
-        timing = "pilot"
+    # the seconds per direction are kept per lamp and settings within a process (the scene's later
+    # blocks skip the direction pilot); the receivers' pilot always runs, so that which receivers
+    # are computed, and how, does not depend on what ran before in the process
+    tkey = (key, table_resolution)
+    t_dir, t_rec, t_ref, first = _pilot(ctx, emitter, p, n, flux, occluders, method, resolution,
+                                        near_resolution, ref_kw, flat, missing if tkey not in _TIMINGS else
+                                        missing[:0], nc, ng, table_resolution, pilot_idx, sample, values)
+    timing = "pilot" if tkey not in _TIMINGS else "pilot (seconds per direction measured earlier in this process)"
+    if tkey in _TIMINGS:
+        t_dir = _TIMINGS[tkey]
+    elif t_dir > 0:  # measured (nothing to measure when every direction needed is cached)
+        _TIMINGS[tkey] = t_dir
+    missing = missing[~np.isin(missing, np.nonzero(np.isfinite(flat))[0])]
+    sampled[pilot_idx] = True
+    sampled[first] = True
+    sample = sample[len(first):]
     cost = len(missing) * t_dir + len(sample) * (t_ref - t_rec)
     saving = (n_cand - int(sampled.sum()) - len(sample)) * t_rec / max(1, int(workers))
     dec["far_field_cost"] = {"eligible_receivers": n_cand, "table_directions_missing": int(len(missing)),
