@@ -283,6 +283,8 @@ class FarPlan:
 def _declined(n, why, kind, decisions, t0):
     decisions["far_field"] = f"not used ({kind}): {why}"
     decisions["far_field_receivers"] = 0
+    # a count, so that the scene's blocks sum it: how many receivers were in calls declined so
+    decisions[f"far_field_declined_{kind}_receivers"] = int(n)
     return FarPlan(np.zeros(n, bool), np.zeros(n, bool), np.full(n, np.nan), decisions, None,
                    time.perf_counter() - t0)
 
