@@ -610,6 +610,8 @@ def photometry_argv(context, out_dir: str, warnings: list):
             "--no-distance", "--quiet", "--ies", base + ".ies", "--ldt", base + ".ldt", "--json", base + ".json"]
     if s.photometry_resolution:
         argv += ["--resolution", str(s.photometry_resolution)]
+    else:  # the scene's tolerance picks the table's resolution (with a resolution: only estimated)
+        argv += ["--tolerance", repr(float(s.tolerance))]
     for path in paths[1:]:
         argv += ["--occluder", path]
     try:

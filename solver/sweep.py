@@ -280,7 +280,7 @@ def _measure(path, measure: dict, unit: str) -> tuple[dict, np.ndarray | None, n
     if out["photometry"] and not photometry_available():
         raise _err(path, "[measure] photometry: photometry is not available in this build")
     # the escape and irradiance commands' default (--tolerance 0.005), so that a variant computes
-    # what those commands compute; photometry has no tolerance setting (nor has its command)
+    # what those commands compute (photometry's too: its table resolution follows the tolerance)
     out["tolerance"] = DEFAULT_TOLERANCE
     if "tolerance" in measure:
         out["tolerance"] = float(_number(path, "[measure] tolerance", measure["tolerance"], positive=True))

@@ -473,7 +473,8 @@ def test_photometry_columns(tmp_path):
     assert r.returncode == 0, r.stderr
     (row,) = read_results(out)
     mesh = read_mesh(out / "variants" / row["id"] / "lamp.obj")
-    ph = compute_photometry(mesh, flux_lm=900.0, c_step_deg=15.0, gamma_step_deg=15.0)
+    # the photometry command's default: its resolution follows the tolerance 0.005
+    ph = compute_photometry(mesh, flux_lm=900.0, c_step_deg=15.0, gamma_step_deg=15.0, tolerance=0.005)
     assert float(row["max_intensity_cd"]) == ph.max_intensity_cd
     assert float(row["beam_angle_deg"]) == ph.beam_angle_deg
     assert float(row["efficiency"]) == ph.efficiency and float(row["flux_out_lm"]) == ph.flux_out

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SolverError
+from ..solves.accuracy import DEFAULT_TOLERANCE
 from ..formats.ies import ies_text
 from ..formats.ldt import ldt_text
 from ..formats.meshio import UNITS
@@ -46,10 +47,10 @@ def add_parser(sub):
     p.add_argument("--gamma-step", type=positive_float, default=2.5, metavar="DEG",
                    help="gamma angle step, must divide 180 (default 2.5)")
     p.add_argument("--resolution", type=resolution_arg, metavar="N",
-                   help="pixels across the lamp's bounding sphere per view (default 128)")
-    p.add_argument("--tolerance", type=tolerance_arg, default=None, metavar="REL",
-                   help="target relative RMS error of the table (of its maximum), e.g. 0.005: picks the "
-                        "resolution by a pilot at two resolutions (default: resolution 128, not estimated)")
+                   help="pixels across the lamp's bounding sphere per view (default: chosen by --tolerance)")
+    p.add_argument("--tolerance", type=tolerance_arg, default=DEFAULT_TOLERANCE, metavar="REL",
+                   help=f"target relative RMS error of the table (of its maximum; default {DEFAULT_TOLERANCE:g}): "
+                        "picks the resolution by a pilot at two resolutions; with --resolution only estimated")
     p.add_argument("--method", choices=PHOTOMETRY_METHODS, default="auto",
                    help="auto (analytic for a convex lamp without occluders), zbuffer, analytic")
     p.add_argument("--symmetry", choices=SYMMETRIES, default="auto",
