@@ -74,6 +74,10 @@ REF_FACTOR = 1.5
 # on the spiral, 0.6 on the coarse 2U stick, loaded machine), so fewer eligible receivers than
 # PAY_MARGIN x DIR_COST_FLOOR x (T / N)^2 x the missing directions x workers cannot pay
 DIR_COST_FLOOR = 0.1
+# likewise the check's SAMPLE reference receivers (at reference_resolution R) cost at least
+# REF_COST_FLOOR x a receiver's time x (R / N)^2 (measured 0.47 on the spiral's desk, focused 128
+# against 48: 14.3 ms against 4.3 ms, load 5)
+REF_COST_FLOOR = 0.25
 PAY_MARGIN = 1.2  # the saving must exceed the cost by this factor (timings are noisy)
 BATCH = 64  # table directions per progress step (Blender's modal timer gets control back between)
 
@@ -98,7 +102,7 @@ def geometry_key(emitter: Mesh, attached, resolution: int) -> str:
     photometric centre, quantised to 1e-9 of its radius so that a translated copy hashes the
     same) and the table settings."""
     centre, radius = bounding_sphere(emitter.vertices)
-    h = hashlib.sha256(f"farfield-v1 {C_STEP} {GAMMA_STEP} {resolution}".encode())
+    h = hashlib.sha256(f"farfield-v2 {C_STEP} {GAMMA_STEP} {resolution}".encode())
     for m in (emitter, *attached):
         q = np.round((m.vertices - centre) / radius * 1e9).astype(np.int64)
         h.update(q.tobytes())
@@ -388,10 +392,13 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     table = _load(key, cache_dir, (nc, ng + 1))
     nodes, _ = _nodes(p[cand] - centre, nc, ng)
     missing = nodes[np.isnan(table.unit_area.ravel()[nodes])]
-    floor_ratio = DIR_COST_FLOOR * (table_resolution / (resolution or table_resolution)) ** 2
-    if not forced and n_cand < PAY_MARGIN * floor_ratio * len(missing) * max(1, int(workers)):
+    run_res = resolution or table_resolution
+    floor_ratio = DIR_COST_FLOOR * (table_resolution / run_res) ** 2
+    check_floor = SAMPLE * REF_COST_FLOOR * (reference_resolution(run_res) / run_res) ** 2
+    if not forced and n_cand < PAY_MARGIN * (floor_ratio * len(missing) + check_floor) * max(1, int(workers)):
         return _declined(len(p), f"{n_cand} eligible receivers cannot pay for {len(missing)} table directions "
-                         f"(a direction costs at least {floor_ratio:.2g} receivers; no pilot run)", "cost", dec, t0)
+                         f"and the check (a direction costs at least {floor_ratio:.2g} receivers, the check "
+                         f"{check_floor:.0f}; no pilot run)", "cost", dec, t0)
     ctx = build_context(emitter, attached)
     flat = table.unit_area.reshape(-1)
     from .accuracy import _sample
