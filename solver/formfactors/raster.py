@@ -87,15 +87,164 @@ def clip_near(q: np.ndarray, eps) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(out), np.concatenate(src)
 
 
+def _project_pairs(views, qv, tri_idx, pair_view, pair_tri, near_v, single=False):
+    """Screen coordinates of the pairs' corners: X, Y (pixel units) and I = 1/w, each (3, P'),
+    and src (P',): the pair of each row. Pairs wholly beyond the near plane are projected from
+    each view's vertices (projected once per view, then gathered); pairs crossing it are clipped
+    in 3-D first (hemicube faces, occluders behind the receiver) and may give two rows. single:
+    float32 when no pair needs clipping (float64 otherwise)."""
+    nv = qv.shape[1]
+    # (3, P) flat vertex ids (np.take: fancy indexing along axis 1 is 5 times slower)
+    vid = np.take(np.ascontiguousarray(tri_idx.T), pair_tri, axis=1) + pair_view * nv
+    w = qv[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        iw = 1.0 / w
+        px = ((qv[..., 0] * iw - views.x0[:, None]) * (1.0 / views.dx)[:, None]).ravel()
+        py = ((qv[..., 1] * iw - views.y0[:, None]) * (1.0 / views.dy)[:, None]).ravel()
+    iw = iw.ravel()
+    if (w >= near_v[:, None]).all():  # every vertex beyond every view's near plane (focused views)
+        if single:
+            px, py, iw = px.astype(np.float32), py.astype(np.float32), iw.astype(np.float32)
+        return px[vid], py[vid], iw[vid], np.arange(len(pair_view))
+    wp = w.ravel()[vid]
+    near_p = near_v[pair_view]
+    front = np.minimum(np.minimum(wp[0], wp[1]), wp[2]) >= near_p
+    src = np.nonzero(front)[0]
+    fv = np.take(vid, src, axis=1)
+    X, Y, I = px[fv], py[fv], iw[fv]
+    part = np.nonzero(~front & (np.maximum(np.maximum(wp[0], wp[1]), wp[2]) >= near_p))[0]
+    if len(part):
+        q = qv.reshape(-1, 3)[np.take(vid, part, axis=1).T]  # (Pp, 3, 3)
+        qc, sp = clip_near(q, near_p[part])
+        pvc = pair_view[part[sp]]
+        iwc = 1.0 / qc[..., 2]
+        pxc = (qc[..., 0] * iwc - views.x0[pvc][:, None]) * (1.0 / views.dx[pvc])[:, None]
+        pyc = (qc[..., 1] * iwc - views.y0[pvc][:, None]) * (1.0 / views.dy[pvc])[:, None]
+        X, Y, I = (np.concatenate([a, b.T], 1) for a, b in ((X, pxc), (Y, pyc), (I, iwc)))
+        src = np.concatenate([src, part[sp]])
+    return X, Y, I, src
+
+
+# Box classes: boxes of up to 3 x 3 pixels by their exact shape (every candidate is in the box),
+# then boxes up to 4, 6 and 8 pixels a side on a square grid (candidates outside the box masked);
+# all tested on a fixed grid of candidates by broadcasting (no per-pixel gathers). Larger boxes
+# are expanded pixel by pixel.
+SHAPES = [(w, h) for h in (1, 2, 3) for w in (1, 2, 3)] + [(4, 4), (6, 6), (8, 8)]
+LARGE = len(SHAPES)  # the class of larger boxes, expanded pixel by pixel
+DEAD = LARGE + 1  # rows whose box holds no pixel centre, or degenerate ones
+_GRIDS = [tuple(g.ravel()[:, None] for g in np.meshgrid(np.arange(w), np.arange(h))) for w, h in SHAPES]
+_GRIDS_F = {dt: [(gx.astype(dt), gy.astype(dt)) for gx, gy in _GRIDS] for dt in (np.float32, np.float64)}
+# a triangle whose doubled area is below this fraction of |e1 x e2|'s two terms is degenerate
+DEGENERATE = {np.float64: 1e-12, np.float32: 1e-6}
+
+
+def _box_class(bw, bh):
+    """The class of each box (SHAPES index, LARGE, or DEAD for an empty box)."""
+    side = np.maximum(bw, bh)
+    square = np.searchsorted(np.array([3, 4, 6, 8]), side) + 8  # 9, 10, 11 for sides 4, 6, 8; 12 larger
+    cls = np.where(side <= 3, (bh - 1) * 3 + (bw - 1), square)
+    cls[bw * bh == 0] = DEAD
+    return cls
+
+
+def _boxes(views, X, Y, pv):
+    """Per row: the pixel bounding box (ix0, iy0, width, height; pixel centres at half-integers),
+    clipped to the view, and the signed doubled area (pixel units); degenerate rows get width 0."""
+    nxv, nyv = views.nx[pv], views.ny[pv]
+    with np.errstate(invalid="ignore"):  # (an axis-0 reduction of (3, P) is 5 times slower)
+        ix0 = np.maximum(np.ceil(np.minimum(np.minimum(X[0], X[1]), X[2]) - 0.5), 0).astype(np.int64)
+        ix1 = np.minimum(np.floor(np.maximum(np.maximum(X[0], X[1]), X[2]) - 0.5), nxv - 1).astype(np.int64)
+        iy0 = np.maximum(np.ceil(np.minimum(np.minimum(Y[0], Y[1]), Y[2]) - 0.5), 0).astype(np.int64)
+        iy1 = np.minimum(np.floor(np.maximum(np.maximum(Y[0], Y[1]), Y[2]) - 0.5), nyv - 1).astype(np.int64)
+    e1x, e1y, e2x, e2y = X[1] - X[0], Y[1] - Y[0], X[2] - X[0], Y[2] - Y[0]
+    p1, p2 = e1x * e2y, e2x * e1y
+    area2 = p1 - p2
+    ok = (np.abs(area2) > DEGENERATE[X.dtype.type] * (np.abs(p1) + np.abs(p2)) + np.finfo(X.dtype).tiny) \
+        & np.isfinite(area2)
+    bw = np.maximum(ix1 - ix0 + 1, 0) * ok
+    bh = np.maximum(iy1 - iy0 + 1, 0) * ok
+    return ix0, iy0, bw, bh, area2
+
+
+def _edges(X, Y, I, area2):
+    """Edge functions of each row's triangle, stacked (3, L) per coefficient.
+
+    Watertight (the rule of hardware rasterisers): E_k(x, y) = A x + B y + C over the edge from
+    corner k+1 to corner k+2 with A = ya - yb, B = xb - xa, C = xa yb - xb ya. Swapping the
+    endpoints negates A, B and C exactly in floating point (a - b = -(b - a), products commute),
+    so the two triangles that share an edge evaluate bit-identical values of opposite sign at
+    every pixel centre and none falls through the crack. F_k = s E_k (s = sign of the area) is
+    positive inside. A centre exactly on an edge (F_k = 0) belongs to the triangle whose inward
+    edge normal s (A, B) points to +x, or to +y when A = 0 (the top-left rule): exactly one of the
+    two. Barycentrics b_k = F_k / |2 area|; depth 1/w = sum_k F_k q_k with q_k = (1/w_k) / |2 area|."""
+    s = np.copysign(1.0, area2)
+    with np.errstate(divide="ignore"):
+        inv = 1.0 / np.abs(area2)
+    a, b = (1, 2, 0), (2, 0, 1)
+    A = (Y[a, :] - Y[b, :]) * s
+    B = (X[b, :] - X[a, :]) * s
+    C = (X[a, :] * Y[b, :] - X[b, :] * Y[a, :]) * s
+    own = (A > 0) | ((A == 0) & (B > 0))
+    bits = np.int32 if X.dtype == np.float32 else np.int64
+    T = (~own).astype(bits).view(X.dtype)  # 0 or the least subnormal (its bits; F >= T > 0: F > 0)
+    return A, B, C, T, I * inv
+
+
+def _candidates(lo, hi, cls, ix0, iy0, bw, bh, A, B, C, T, Q):
+    """Covered pixel centres of rows lo..hi (sorted by class): (row, ix, iy, depth)."""
+    out = []
+    dt = A.dtype.type
+    bounds = np.searchsorted(cls[lo:hi], np.arange(LARGE + 1)) + lo
+    ixh, iyh = (ix0[lo:hi] + 0.5).astype(dt), (iy0[lo:hi] + 0.5).astype(dt)  # pixel centres, exact
+    for c_id, (gw, gh) in enumerate(SHAPES):
+        a, b = bounds[c_id], bounds[c_id + 1]
+        if a == b:
+            continue
+        ox, oy = _GRIDS[c_id]
+        fx, fy = _GRIDS_F[dt][c_id]
+        xc = ixh[a - lo:b - lo] + fx  # (candidates, rows): exact, integers and halves
+        yc = iyh[a - lo:b - lo] + fy
+        f = [A[k, a:b] * xc + B[k, a:b] * yc + C[k, a:b] for k in range(3)]
+        m = (f[0] >= T[0, a:b]) & (f[1] >= T[1, a:b]) & (f[2] >= T[2, a:b])
+        if c_id >= 9:  # square grids: candidates outside the box
+            m &= (ox < bw[a:b]) & (oy < bh[a:b])
+        idx = np.flatnonzero(m)
+        k, j = np.divmod(idx, b - a)
+        fl = [fk.ravel()[idx] for fk in f]
+        jj = j + a
+        out.append((jj, ix0[jj] + ox[k, 0], iy0[jj] + oy[k, 0],
+                    fl[0] * Q[0][jj] + fl[1] * Q[1][jj] + fl[2] * Q[2][jj]))
+    a = bounds[LARGE]
+    if a < hi:  # larger boxes: every pixel centre of the box
+        c = bw[a:hi] * bh[a:hi]
+        row = np.repeat(np.arange(a, hi), c)
+        local = np.arange(int(c.sum())) - np.repeat(np.cumsum(c) - c, c)
+        iy_l, ix_l = np.divmod(local, bw[row])
+        ix, iy = ix0[row] + ix_l, iy0[row] + iy_l
+        xc, yc = (ix + 0.5).astype(dt), (iy + 0.5).astype(dt)
+        f = [A[k][row] * xc + B[k][row] * yc + C[k][row] for k in range(3)]
+        inside = (f[0] >= T[0][row]) & (f[1] >= T[1][row]) & (f[2] >= T[2][row])
+        depth = f[0] * Q[0][row] + f[1] * Q[1][row] + f[2] * Q[2][row]
+        out.append((row[inside], ix[inside], iy[inside], depth[inside]))
+    if not out:
+        e = np.zeros(0, dtype=np.int64)
+        return e, e, e, np.zeros(0, A.dtype)
+    return tuple(np.concatenate(z) for z in zip(*out)) if len(out) > 1 else out[0]
+
+
 def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.ndarray,
-              pair_tri: np.ndarray, weight_fn, near, hybrid: bool = False) -> PairStats:
+              pair_tri: np.ndarray, weight_fn, near, hybrid: bool = False, single: bool = False) -> PairStats:
     """Rasterise the pairs (view pair_view[i], triangle pair_tri[i]) with one z-buffer per view.
     pair_view must be sorted (np.nonzero of a (views, triangles) mask gives that).
 
     qv: (B, V, 3) every vertex in the coordinates (u, v, w) of every view; tri_idx: (T, 3) vertex
     indices. weight_fn(view_index, ix, iy) gives each candidate pixel's weight (its delta form
     factor). near: scalar or (B,) near-plane distance. With hybrid, pairs that cover no pixel
-    centre get a centroid visibility test against the z-buffer.
+    centre get a centroid visibility test against the z-buffer. single (not with hybrid): screen
+    coordinates, edge functions and depths in float32 when no pair crosses the near plane, for
+    well-conditioned views only (pixel coordinates of a few hundred, depths of one lamp: the
+    focused view); still watertight (the edge functions' exact antisymmetry holds in any
+    precision), the pixel centres' inside tests move by < 1e-3 pixel.
     """
     npairs = len(pair_view)
     win_w = np.zeros(npairs)
@@ -105,156 +254,40 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     cen_vis = np.full(npairs, -1, dtype=np.int8)
     if npairs == 0:
         return PairStats(win_w, in_w, in_n, win_n, cen_vis)
-
     near_v = np.broadcast_to(np.asarray(near, dtype=np.float64), (len(views),))
-    nv = qv.shape[1]
-    # flat vertex ids of the three corners, one contiguous array per corner
-    base_id = pair_view * nv
-    ti = tri_idx[pair_tri]
-    v0, v1, v2 = base_id + ti[:, 0], base_id + ti[:, 1], base_id + ti[:, 2]
-    near_p = near_v[pair_view]
-    wflat = qv[..., 2].ravel()
-    w0, w1, w2 = wflat[v0], wflat[v1], wflat[v2]
-    front = np.minimum(np.minimum(w0, w1), w2) >= near_p
-    # pairs wholly beyond the near plane: project each vertex once per view, then gather
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iwv = (1.0 / qv[..., 2]).ravel()
-        pxv = ((qv[..., 0] * iwv.reshape(qv.shape[:2]) - views.x0[:, None]) * (1.0 / views.dx)[:, None]).ravel()
-        pyv = ((qv[..., 1] * iwv.reshape(qv.shape[:2]) - views.y0[:, None]) * (1.0 / views.dy)[:, None]).ravel()
-    if front.all():
-        src = np.arange(npairs)
-    else:
-        src = np.nonzero(front)[0]
-        v0, v1, v2 = v0[src], v1[src], v2[src]
-    X0, X1, X2 = pxv[v0], pxv[v1], pxv[v2]
-    Y0, Y1, Y2 = pyv[v0], pyv[v1], pyv[v2]
-    I0, I1, I2 = iwv[v0], iwv[v1], iwv[v2]
-    if len(src) < npairs:  # pairs crossing the near plane: clip in 3-D first (hemicube faces)
-        part = np.nonzero(~front & (np.maximum(np.maximum(w0, w1), w2) >= near_p))[0]
-        if len(part):
-            q = qv.reshape(-1, 3)[np.stack([base_id[part] + ti[part, k] for k in range(3)], 1)]  # (Pp, 3, 3)
-            qc, sp = clip_near(q, near_p[part])
-            pvc = pair_view[part[sp]]
-            iwc = 1.0 / qc[..., 2]
-            pxc = (qc[..., 0] * iwc - views.x0[pvc][:, None]) * (1.0 / views.dx[pvc])[:, None]
-            pyc = (qc[..., 1] * iwc - views.y0[pvc][:, None]) * (1.0 / views.dy[pvc])[:, None]
-            X0, X1, X2 = (np.concatenate([a_, b_]) for a_, b_ in zip((X0, X1, X2), pxc.T))
-            Y0, Y1, Y2 = (np.concatenate([a_, b_]) for a_, b_ in zip((Y0, Y1, Y2), pyc.T))
-            I0, I1, I2 = (np.concatenate([a_, b_]) for a_, b_ in zip((I0, I1, I2), iwc.T))
-            src = np.concatenate([src, part[sp]])
+    X, Y, I, src = _project_pairs(views, qv, tri_idx, pair_view, pair_tri, near_v, single and not hybrid)
     pv = pair_view[src]
-    nxv, nyv = views.nx[pv], views.ny[pv]
-    with np.errstate(invalid="ignore"):
-        ix0 = np.clip(np.ceil(np.minimum(np.minimum(X0, X1), X2) - 0.5), 0, nxv).astype(np.int64)
-        ix1 = np.clip(np.floor(np.maximum(np.maximum(X0, X1), X2) - 0.5), -1, nxv - 1).astype(np.int64)
-        iy0 = np.clip(np.ceil(np.minimum(np.minimum(Y0, Y1), Y2) - 0.5), 0, nyv).astype(np.int64)
-        iy1 = np.clip(np.floor(np.maximum(np.maximum(Y0, Y1), Y2) - 0.5), -1, nyv - 1).astype(np.int64)
-    bw = ix1 - ix0 + 1
-    bh = iy1 - iy0 + 1
-    # only triangles whose bounding box holds some pixel centre go on
-    live = (bw > 0) & (bh > 0)
-    if not live.all():
-        live = np.nonzero(live)[0]
-        X0, X1, X2, Y0, Y1, Y2 = X0[live], X1[live], X2[live], Y0[live], Y1[live], Y2[live]
-        I0, I1, I2 = I0[live], I1[live], I2[live]
-        src, pv, ix0, iy0, bw, bh = src[live], pv[live], ix0[live], iy0[live], bw[live], bh[live]
-    # Watertight edge functions (the usual rule of hardware rasterisers): each edge's function
-    # E(x, y) = A x + B y + C is computed from its two endpoints taken in a canonical order
-    # (lexicographic on the projected coordinates), so the two triangles that share an edge evaluate
-    # bit-identical values of opposite sign and no pixel centre falls through the crack between
-    # them. F_k = m_k E_k is positive inside the triangle (m_k = +-1 folds the winding in); a pixel
-    # centre exactly on an edge (F_k = 0) belongs to the triangle with m_k > 0: exactly one of the
-    # two. Barycentrics b_k = F_k / |2 area|; depth 1/w = sum_k b_k / w_k.
-    xs, ys = (X0, X1, X2), (Y0, Y1, Y2)
-    area2 = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
-    scale = np.abs((X1 - X0) * (Y2 - Y0)) + np.abs((X2 - X0) * (Y1 - Y0))
-    ok = (np.abs(area2) > 1e-12 * scale + 1e-300) & np.isfinite(area2)
-    counts = np.where(ok, bw * bh, 0)
-    orient = np.where(area2 > 0, 1.0, -1.0)
-    inv_abs = np.where(ok, 1.0 / np.where(ok, np.abs(area2), 1.0), 0.0)
-    coef = []  # per edge k (opposite corner k): A_k, B_k, C_k, threshold_k, depth weight q_k
-    for k in range(3):
-        xa, ya, xb, yb = xs[(k + 1) % 3], ys[(k + 1) % 3], xs[(k + 2) % 3], ys[(k + 2) % 3]
-        swap = (xa > xb) | ((xa == xb) & (ya > yb))
-        ax_, ay_ = np.where(swap, xb, xa), np.where(swap, yb, ya)
-        bx_, by_ = np.where(swap, xa, xb), np.where(swap, ya, yb)
-        A, B = ay_ - by_, bx_ - ax_
-        C = -(A * ax_ + B * ay_)
-        m = np.where(swap, -orient, orient)
-        coef += [m * A, m * B, m * C, np.where(m > 0, 0.0, 5e-324), (I0, I1, I2)[k] * inv_abs]
-    EA0, EB0, EC0, T0, Q0, EA1, EB1, EC1, T1, Q1, EA2, EB2, EC2, T2, Q2 = coef
-    # bounding-box classes: boxes up to 2x2, 3x3, ... 8x8 pixels are tested on a fixed grid of
-    # candidates by broadcasting (no per-pixel gathers); larger boxes are expanded pixel by pixel
-    box = np.maximum(bw, bh)
-    sides = (2, 3, 4, 6, 8)
-    size_class = np.searchsorted(np.array(sides), box)  # len(sides): expanded pixel by pixel
-    tab = None  # per-pair table for the large triangles, gathered once per candidate pixel
-
+    ix0, iy0, bw, bh, area2 = _boxes(views, X, Y, pv)
+    counts = bw * bh
+    # views in groups whose candidates fit the budget (a view is never split: each z-buffer sees
+    # all of its view's triangles); rows sorted by group, then by box class, dead rows last
     pix_per_view = views.nx * views.ny
     view_off = np.concatenate([[0], np.cumsum(pix_per_view)])
-    # group by view so that each group's candidates fit the budget; a view is never split across
-    # groups, so every z-buffer sees all of its view's triangles
-    order = np.argsort(pv, kind="stable")
     view_cum = np.cumsum(np.bincount(pv, weights=counts, minlength=len(views)))
     group_of_view = (np.concatenate([[0], view_cum[:-1]]) // CANDIDATE_BUDGET).astype(np.int64)
-    tri_group = group_of_view[pv[order]]
-    bounds = np.concatenate([[0], np.nonzero(np.diff(tri_group))[0] + 1, [len(order)]])
-    grids = []
-    for side in sides:
-        gy, gx = np.divmod(np.arange(side * side), side)
-        grids.append((gx[:, None], gy[:, None]))
-    for g0, g1 in zip(bounds[:-1], bounds[1:]):
-        gsel = order[g0:g1]
-        gsel = gsel[counts[gsel] > 0]
-        if len(gsel) == 0:
+    cls = _box_class(bw, bh)
+    ngroups = int(group_of_view[-1]) + 1
+    key = cls if ngroups == 1 else group_of_view[pv] * (DEAD + 1) + cls
+    order = np.argsort(key.astype(np.int16) if key.max() < 32767 else key, kind="stable")
+    nlive = int(np.count_nonzero(cls < DEAD))
+    order = order[:nlive] if ngroups == 1 else order[np.nonzero(cls[order] < DEAD)[0]]
+    if nlive == 0:
+        if hybrid:
+            _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, None, in_n, None, 0,
+                           view_off, cen_vis)
+        return PairStats(win_w, in_w, in_n, win_n, cen_vis)
+    (X, Y, I), area2 = (np.take(a, order, axis=1) for a in (X, Y, I)), area2[order]
+    src, pv, ix0, iy0, bw, bh, cls = (a[order] for a in (src, pv, ix0, iy0, bw, bh, cls))
+    A, B, C, T, Q = _edges(X, Y, I, area2)
+    gb = np.concatenate([[0], np.nonzero(np.diff(group_of_view[pv]))[0] + 1, [nlive]])
+    for lo, hi in zip(gb[:-1], gb[1:]):
+        j, ix, iy, depth = _candidates(lo, hi, cls, ix0, iy0, bw, bh, A, B, C, T, Q)
+        if len(j) == 0:
             continue
-        parts = []
-        cls = size_class[gsel]
-        for c_id, (offs_x, offs_y) in enumerate(grids):
-            ss = gsel[cls == c_id]
-            if len(ss) == 0:
-                continue
-            xc = (ix0[ss] + offs_x) + 0.5  # exact: integers and halves
-            yc = (iy0[ss] + offs_y) + 0.5
-            f0 = EA0[ss] * xc + EB0[ss] * yc + EC0[ss]
-            f1 = EA1[ss] * xc + EB1[ss] * yc + EC1[ss]
-            f2 = EA2[ss] * xc + EB2[ss] * yc + EC2[ss]
-            m = (offs_x < bw[ss]) & (offs_y < bh[ss])
-            m &= (f0 >= T0[ss]) & (f1 >= T1[ss]) & (f2 >= T2[ss])
-            k, j = np.nonzero(m)
-            sj = ss[j]
-            parts.append((sj, ix0[sj] + offs_x[k, 0], iy0[sj] + offs_y[k, 0],
-                          f0[k, j] * Q0[sj] + f1[k, j] * Q1[sj] + f2[k, j] * Q2[sj]))
-        # larger triangles: every pixel centre of the bounding box
-        sl = gsel[cls == len(sides)]
-        if len(sl):
-            c = counts[sl]
-            tot = int(c.sum())
-            ti = np.repeat(np.arange(len(sl)), c)
-            local = np.arange(tot) - np.repeat(np.cumsum(c) - c, c)
-            s_ = sl[ti]
-            iy_l, ix_l = np.divmod(local, bw[s_])
-            ix = ix0[s_] + ix_l
-            iy = iy0[s_] + iy_l
-            xc, yc = ix + 0.5, iy + 0.5
-            if tab is None:
-                tab = np.stack(coef)
-            g = np.take(tab, s_, axis=1)
-            f0 = g[0] * xc + g[1] * yc + g[2]
-            f1 = g[5] * xc + g[6] * yc + g[7]
-            f2 = g[10] * xc + g[11] * yc + g[12]
-            inside = (f0 >= g[3]) & (f1 >= g[8]) & (f2 >= g[13])
-            depth = f0 * g[4] + f1 * g[9] + f2 * g[14]
-            parts.append((s_[inside], ix[inside], iy[inside], depth[inside]))
-        if not parts:
-            continue
-        s_, ix, iy, depth = (np.concatenate(z) for z in zip(*parts)) if len(parts) > 1 else parts[0]
-        if len(s_) == 0:
-            continue
-        v = pv[s_]
-        base = int(view_off[pv[gsel].min()])
+        v = pv[j]
+        base = int(view_off[pv[lo:hi].min()])
         lp = view_off[v] - base + iy * views.nx[v] + ix
-        zbuf = np.full(int(lp.max()) + 1, -np.inf)
+        zbuf = np.full(int(lp.max()) + 1, -np.inf, dtype=depth.dtype)
         np.maximum.at(zbuf, lp, depth)
         zc = zbuf[lp]
         win = depth >= zc
@@ -263,10 +296,10 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
         owner = np.full(len(zbuf), -1, dtype=np.int64)
         owner[lp[cand]] = cand
         win[cand] = owner[lp[cand]] == cand
-        src_pair = src[s_]
+        src_pair = src[j]
         if not hybrid:
-            wv, wi, wj = v[win], ix[win], iy[win]
-            win_w += np.bincount(src_pair[win], weights=weight_fn(wv, wi, wj), minlength=npairs)
+            win_w += np.bincount(src_pair[win], weights=weight_fn(v[win], ix[win], iy[win]),
+                                 minlength=npairs)
             continue
         wts = weight_fn(v, ix, iy)
         win_w += np.bincount(src_pair[win], weights=wts[win], minlength=npairs)
@@ -277,7 +310,7 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
         in_w += np.bincount(src_pair[counted], weights=wts[counted], minlength=npairs)
         in_n += np.bincount(src_pair[counted], minlength=npairs)
         # pair_view is sorted, so the group's pairs (covering or not) are one index range
-        vlo, vhi = int(pv[gsel].min()), int(pv[gsel].max())
+        vlo, vhi = int(pv[lo:hi].min()), int(pv[lo:hi].max())
         p0, p1 = np.searchsorted(pair_view, [vlo, vhi + 1])
         _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near_v, np.arange(p0, p1), in_n,
                        zbuf, base, view_off, cen_vis)

@@ -159,8 +159,9 @@ def _active_pairs(points, normals, ctx):
     some corner is above the receiver's horizon. Returns (mask (R, T_all), front (R, T_emit))."""
     te = ctx.n_emit
     pn = np.einsum("ri,ri->r", points, normals)
-    if ctx.n_emit == len(ctx.all_tri_idx) and (normals @ ctx.centre - pn >= ctx.radius).all():
-        above = np.ones((len(points), te), dtype=bool)  # the whole bounding sphere is above
+    inside_sphere = len(ctx.all_tri_idx) == te + ctx.n_lids  # the lids lie on the emitter's holes
+    if inside_sphere and (normals @ ctx.centre - pn >= ctx.radius).all():
+        above = np.ones((len(points), len(ctx.all_tri_idx)), dtype=bool)  # the whole bounding sphere is above
     else:
         hv = (ctx.all_vertices @ normals.T - pn[None, :]) > 0  # (V, R)
         t = ctx.all_tri_idx
@@ -262,6 +263,18 @@ def _probe_unblocked(points, normals, ctx, tri):
     return out
 
 
+SINGLE_MAX_RESOLUTION = 512  # float32 rasterisation up to this focused resolution (raster.py)
+
+
+def _single(view, method, n, ctx) -> bool:
+    """float32 for the focused view of the lamp alone (its lids included): every vertex is then
+    beyond the near plane, pixel coordinates are at most SINGLE_MAX_RESOLUTION (float32 rounds
+    an edge function there by < 0.03 pixel^2) and depths differ between tubes by far more than
+    float32's 6e-8. Occluders (near the receiver, possibly coplanar) and hemicubes keep float64."""
+    return (view == "focused" and method != "hybrid" and n <= SINGLE_MAX_RESOLUTION
+            and len(ctx.all_tri_idx) == ctx.n_emit + ctx.n_lids)
+
+
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
                            view: str) -> np.ndarray:
     """Form factors (R, T_emit) by rasterisation; view 'hemicube' or 'focused'."""
@@ -296,12 +309,14 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
     vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
     pair_view, pair_tri = np.nonzero(vmask)
     stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
-                      hybrid=(method == "hybrid"))
+                      hybrid=(method == "hybrid"), single=_single(view, method, n, ctx))
     emit = pair_tri < te
     key = (pair_view[emit] // per) * te + pair_tri[emit]
     win = np.bincount(key, weights=stats.win_weight[emit], minlength=r * te).reshape(r, te)
     if method != "hybrid":
-        return np.where(front, win, 0.0)
+        # a closed emitter's back faces were never rasterised (the mask culls them), so only an
+        # open one's blockers need zeroing (np.where on a random mask is slow)
+        return win if ctx.closed and CULL else np.where(front, win, 0.0)
     inw = np.bincount(key, weights=stats.in_weight[emit], minlength=r * te).reshape(r, te)
     inn = np.bincount(key, weights=stats.in_count[emit], minlength=r * te).reshape(r, te)
     winn = np.bincount(key, weights=stats.win_count[emit], minlength=r * te).reshape(r, te)

@@ -243,6 +243,9 @@ def form_factor_chunk(ctx, p, n, method, res, counts, near_res=None):
         counts["hemicube"] += len(p)
         return projected_form_factors(p, n, ctx, method, res, "hemicube")
     far = np.linalg.norm(p - ctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * ctx.radius
+    if far.all():
+        counts["focused"] += len(p)
+        return projected_form_factors(p, n, ctx, method, res, "focused")
     out = np.zeros((len(p), ctx.n_emit))
     hres = near_res or fallback_resolution(res)
     if far.any():
