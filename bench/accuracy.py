@@ -34,6 +34,7 @@ from solver.lamps import ZOO, desk_grid_points  # noqa: E402
 from solver.mesh import edge_topology, cap_holes, triangle_geometry  # noqa: E402
 from solver.solves.accuracy import near_mask  # noqa: E402
 from solver.solves.direct import build_context, compute_irradiance  # noqa: E402
+from marginal import marginal  # noqa: E402  (bench/marginal.py)
 
 TOLERANCES = (0.005, 0.02)
 
@@ -112,6 +113,9 @@ def lamp_row(pool, name, quick):
             "pilot_s": t_all - t1 if t_all > t1 else 0.0, "ms_1": 1000 * t1 / len(p),
             "ms_2": 1000 * t2 / len(p), "true_rms_far": rms(e[~near]), "true_rms_near": rms(e[near])})
         print(name, row["runs"][-1], flush=True)
+    if not quick:  # issue 11 item 4: one more desk receiver at the default tolerance, one process
+        row["desk_marginal"] = marginal(lamp, TOLERANCES[0])
+        print(name, "desk marginal", row["desk_marginal"], flush=True)
     return row
 
 
@@ -215,6 +219,23 @@ def report(data, command):
     lines += ["", f"Tolerance met in {sum(met)} of {len(met)} runs. Estimate >= true RMS error in {ge} of "
               f"{len(ratios)} runs ({100 * ge / max(len(ratios), 1):.0f} %; target: 9 in 10), <= 3x it in "
               f"{le3} of {len(ratios)}. Ratio range {min(ratios):.2f} .. {max(ratios):.2f}." if ratios else ""]
+    marg = [r for r in data["lamps"] if r.get("desk_marginal")]
+    if marg:
+        worst = max(r["desk_marginal"]["ms_cpu"] for r in marg)
+        lines += ["", "## One more desk receiver, one process", "",
+                  f"auto at tolerance {TOLERANCES[0]} chooses its settings on the 441-point desk (21 x 21, "
+                  "0.5 m below the lamp); those settings (pilot skipped) then run on 441 and 1764 desk "
+                  "points on this process, and (t_1764 - t_441) / 1323 is the marginal cost of one "
+                  "receiver, the fixed costs (build_context, pilot, set-up) cancelled. Best of 2 each, "
+                  "wall and CPU time (bench/marginal.py; issue 11's target: <= 1 ms).", "",
+                  table(["lamp", "auto chose (desk)", "est RMS %", "marginal ms/recv wall",
+                         "marginal ms/recv CPU", "ms/recv at 441 (wall)", "load"],
+                        [[r["lamp"], f"{r['desk_marginal']['method']} {r['desk_marginal']['resolution']}",
+                          pct(r["desk_marginal"]["est_rms"]), f"{r['desk_marginal']['ms_wall']:.3f}",
+                          f"{r['desk_marginal']['ms_cpu']:.3f}", f"{r['desk_marginal']['ms_wall_441']:.3f}",
+                          r["desk_marginal"]["load"].replace("load average ", "").replace(" (1 / 5 / 15 min)", "")]
+                         for r in marg]),
+                  "", f"Largest marginal CPU time: {worst:.3f} ms per receiver."]
     if data.get("open_closed"):
         lines += ["", "## Open against closed lamps", "",
                   "focused 48 on 121 desk points, one process, best of 3; 'lids': the holes closed by "

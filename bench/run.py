@@ -1083,6 +1083,11 @@ def main(argv=None):
                 p["idx"] = len(p["idx"])
         print(f"[{time.perf_counter() - t_start:.0f} s] peers done", flush=True)
 
+    # ---------------- marginal cost of one more desk receiver (issue 11 item 4)
+    from marginal import marginal  # bench/marginal.py
+    if not args.quick:
+        data["desk_marginal"] = marginal(mesh, 0.005)
+        print(f"[{time.perf_counter() - t_start:.0f} s] desk marginal {data['desk_marginal']}", flush=True)
     # ---------------- headline (written first in the markdown)
     head_rows, peer_rows, eq_rows, verdicts, sentences = [], [], [], [], []
     for name in sets:
@@ -1145,6 +1150,13 @@ def main(argv=None):
               "1 process (CPU)", "2 processes (wall)", "2 processes (busier worker's CPU)"], head_rows,
              right=[False, False, True, True, True, True, True, True])
     hr.md += [" ".join(sentences), ""]
+    dm = data.get("desk_marginal")
+    if dm:
+        hr.md += [f"One more desk receiver on one process (issue 11's target: <= 1 ms), at `--tolerance 0.005` "
+                  f"(auto chose {dm['method']} {dm['resolution']} on the desk, estimated RMS {pct(dm['est_rms'])} %): "
+                  f"**{num(dm['ms_wall'])} ms wall, {num(dm['ms_cpu'])} ms CPU** (the slope between 441 and 1764 "
+                  f"desk points, so build_context, the pilot and the chunk set-up cancel; bench/marginal.py; "
+                  f"{dm['load']}).", ""]
     if data["peers"]:
         hr.md += ["Against the peers on the same points (peers on 2 threads / 2 processes, time of the whole "
                   "call; CPU ms = core-milliseconds, all threads and processes summed; 'x auto' = their "

@@ -127,6 +127,11 @@ def view_vertices(views: Views, vertices: np.ndarray) -> np.ndarray:
     return np.matmul(d, views.basis.transpose(0, 2, 1))
 
 
+FOCUSED_TURN = True
+_TURN = np.arctan(2.0 / (1.0 + np.sqrt(5.0)))
+_TURN_COS, _TURN_SIN = np.cos(_TURN), np.sin(_TURN)
+
+
 def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
                   vertices: np.ndarray, n_emit_vertices: int, n: int):
     """One view per receiver aimed at the lamp, window = bounding box of the lamp's projection,
@@ -135,6 +140,8 @@ def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
     w = centre[None, :] - points
     w /= np.linalg.norm(w, axis=1)[:, None]
     u, v = tangent_frames(w)
+    if FOCUSED_TURN:
+        u, v = _TURN_COS * u + _TURN_SIN * v, _TURN_COS * v - _TURN_SIN * u
     basis = np.stack([u, v, w], 1)  # (R, 3, 3)
     views = Views(points.copy(), basis, *np.zeros((4, len(points))),
                   np.zeros(len(points), np.int64), np.zeros(len(points), np.int64))
@@ -170,6 +177,9 @@ def _active_pairs(points, normals, ctx):
     mask = above
     if ctx.closed:
         mask[:, :te] &= front
+        if ctx.n_lids:  # the lids are oriented outward with the emitter (mesh.cap_holes): cull them alike
+            lid = ctx.all_planes[te:te + ctx.n_lids]
+            mask[:, te:te + ctx.n_lids] &= points @ lid[:, :3].T - lid[:, 3][None, :] > 0
     if not CULL:  # measurement switch (bench/): rasterise everything, same answer, more work
         mask = np.ones_like(mask)
     return mask, front & above[:, :te]
@@ -267,12 +277,15 @@ SINGLE_MAX_RESOLUTION = 512  # float32 rasterisation up to this focused resoluti
 
 
 def _single(view, method, n, ctx) -> bool:
-    """float32 for the focused view of the lamp alone (its lids included): every vertex is then
-    beyond the near plane, pixel coordinates are at most SINGLE_MAX_RESOLUTION (float32 rounds
-    an edge function there by < 0.03 pixel^2) and depths differ between tubes by far more than
-    float32's 6e-8. Occluders (near the receiver, possibly coplanar) and hemicubes keep float64."""
-    return (view == "focused" and method != "hybrid" and n <= SINGLE_MAX_RESOLUTION
-            and len(ctx.all_tri_idx) == ctx.n_emit + ctx.n_lids)
+    """float32 for the focused view of a closed lamp alone (or closed by its lids): every vertex is
+    then beyond the near plane, pixel coordinates are at most SINGLE_MAX_RESOLUTION (float32 rounds
+    an edge function there by < 0.03 pixel^2), and with back faces culled no two rasterised
+    triangles overlap near a shared edge, where float32's depths (6e-8 relative) could pick the
+    wrong one: overlaps are between different parts of the lamp, far apart in depth. Open lamps
+    (back faces as blockers), occluders (near the receiver, possibly coplanar) and hemicubes keep
+    float64."""
+    return (view == "focused" and method != "hybrid" and n <= SINGLE_MAX_RESOLUTION and ctx.closed
+            and CULL and len(ctx.all_tri_idx) == ctx.n_emit + ctx.n_lids)
 
 
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
