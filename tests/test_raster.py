@@ -1,0 +1,79 @@
+"""The rasteriser's fast paths (raster.py, views.py): float32 for the focused view of a closed lamp,
+the top-left fill rule on antisymmetric edge functions, and the focused view's turned pixel grid.
+
+References: the same rasteriser in float64 (single precision must only move pixel centres within
+rounding of an edge), an undivided square (a subdivided one must cover the same pixel centres:
+no crack, no pixel counted twice), and a converged focused run (focused 256) for the turned grid.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import solver
+from solver.formfactors import views
+from solver.lamps import ZOO, desk_grid_points
+from solver.solves.direct import build_context, compute_irradiance
+
+
+def _ff(mesh, p, n, res, **kw):
+    return compute_irradiance(mesh, p, n, exitance_w_m2=1.0, method="focused", resolution=res, **kw)
+
+
+def test_single_precision_matches_double(monkeypatch):
+    """float32 (the default for a closed lamp's focused view) against float64 on the same pixels.
+    Tolerance: float32 moves an edge by < 1e-3 pixel, so a receiver loses or gains a pixel centre
+    only where one lies that close to the lamp's silhouette; one pixel of the ~1000 the lamp covers
+    at N = 48 is 1e-3 of F: <= 2e-3 per receiver, <= 3e-4 RMS over them (measured: 7e-4 / 5e-5 on
+    the zoo)."""
+    lamp = ZOO["spiral_4t_p20_coarse"]()
+    p, n = desk_grid_points(nx=6, ny=6)
+    ctx = build_context(lamp)
+    assert views._single("focused", "focused", 48, ctx)
+    single = _ff(lamp, p, n, 48, keep_matrix=True)
+    monkeypatch.setattr(views, "_single", lambda *a: False)
+    double = _ff(lamp, p, n, 48, keep_matrix=True)
+    d = single.form_factor / double.form_factor - 1
+    assert np.abs(d).max() <= 2e-3 and np.sqrt(np.mean(d * d)) <= 3e-4, (np.abs(d).max(), np.sqrt(np.mean(d * d)))
+    # the per-triangle split too: only pixels near an edge change hands
+    assert np.abs(single.matrix - double.matrix).sum() <= 4e-3 * double.form_factor.sum()
+
+
+@pytest.mark.parametrize("single", [True, False])
+def test_subdivided_square_covers_the_same_pixels(monkeypatch, single):
+    """A 0.2 m square 1 m above the receiver, turned by an irrational angle, as 2 triangles and as
+    a 40 x 40 grid of 3200 (cells of 1.6 pixels, so every small box class is used): the focused view (7 sphere radii away) must win the same pixel centres with
+    both, so F agrees to rounding (1e-12): the edge functions of a shared edge are exact negatives,
+    and the top-left rule gives a centre on an edge or a vertex to exactly one triangle. A crack
+    or a double count would move F by one pixel, 1/3000 at N = 64."""
+    if not single:
+        monkeypatch.setattr(views, "_single", lambda *a: False)
+    k, a = 40, 0.2
+    g = np.linspace(-a / 2, a / 2, k + 1)
+    x, y = np.meshgrid(g, g)
+    c, s = np.cos(0.37), np.sin(0.37)
+    v = np.column_stack([c * x.ravel() - s * y.ravel() + 0.013, s * x.ravel() + c * y.ravel() - 0.021,
+                         np.full(x.size, 1.0)])
+    i = np.arange(k * k).reshape(k, k) + np.arange(k)[:, None]  # lower-left corner of each cell
+    quads = np.stack([i, i + 1, i + k + 2, i + k + 1], -1).reshape(-1, 4)
+    tri = np.concatenate([quads[:, [0, 2, 1]], quads[:, [0, 3, 2]]])  # facing down, to the receiver
+    corners = [0, k, (k + 1) * (k + 1) - 1, k * (k + 1)]
+    big = np.array([[corners[0], corners[2], corners[1]], [corners[0], corners[3], corners[2]]])
+    p, n = np.array([[0.0, 0.0, 0.0], [0.05, -0.03, 0.0]]), np.array([[0, 0, 1.0], [0, 0.1, 1.0]])
+    fine = solver.mesh_from_arrays(v, tri, name="fine")[0]
+    coarse = solver.mesh_from_arrays(v, big, name="coarse")[0]
+    f1, f2 = _ff(fine, p, n, 64).form_factor, _ff(coarse, p, n, 64).form_factor
+    assert np.abs(f1 / f2 - 1).max() < 1e-12, f1 / f2 - 1
+
+
+def test_turned_focused_grid_on_a_lying_stick():
+    """The lying 3U stick seen from the desk: its legs are straight edges along world axes. With the
+    focused image tied to the world axes they fell along pixel rows and every edge pixel erred alike
+    (focused 48: 1.26 % RMS against focused 384); turned by atan(1 / golden ratio) the errors average
+    out (0.24 %). Tolerance 0.5 %: half the default tolerance, between the two."""
+    lamp = ZOO["stick_3u_side"]()
+    p, n = desk_grid_points(nx=7, ny=7)
+    ref = _ff(lamp, p, n, 256).form_factor
+    got = _ff(lamp, p, n, 48).form_factor
+    err = np.sqrt(np.mean((got / ref - 1) ** 2))
+    assert err < 0.005, err
