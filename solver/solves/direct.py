@@ -15,7 +15,7 @@ import numpy as np
 from ..formfactors.analytic import point_triangle_form_factors
 from ..errors import Cancelled, SolverError
 from ..mesh import (Mesh, bounding_sphere, cap_holes, edge_topology, make_patches, orientation,
-                    triangle_geometry)
+                    triangle_geometry, weld_index)
 from ..formfactors.views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
@@ -123,6 +123,10 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         verts, tri = emitter.vertices - centre_w, emitter.triangles
     else:
         verts, tri = _welded(make_patches(emitter, emitter_patch_size_m).corners - centre_w)
+    if len(verts) > 1.5 * len(tri):  # a triangle soup (a CAD export): one vertex per position, so
+        # that the rasteriser projects each once (a closed welded mesh has about T / 2 vertices)
+        used, inv = np.unique(weld_index(verts)[tri], return_inverse=True)
+        verts, tri = verts[used], inv.reshape(-1, 3)
     corners = verts[tri]
     _, normals, areas = triangle_geometry(corners)
     top = edge_topology(Mesh(verts, tri))
