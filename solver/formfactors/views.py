@@ -10,7 +10,10 @@ how a pixel is weighted:
   perpendicular-rectangle factors (Modest #11). The faces then sum to 1 exactly, instead of the
   midpoint rule's 1 + 0.542 / N^2 (view_factors.md section 4.1).
 - focused: one image plane perpendicular to the direction of the lamp's bounding sphere, its window
-  the bounding box of the lamp's projection, so a small far lamp fills the image. A pixel at plane
+  the bounding box of the lamp's projection, so a small far lamp fills the image. Its pixel grid is
+  turned by atan(1 / golden ratio) about the view axis (FOCUSED_TURN; as ortho.py's views): tied to
+  the world axes, a lamp's straight edges (a stick's legs) fell along pixel rows and every edge
+  pixel erred alike (lying 3U stick, focused 48 on the desk: 1.26 % RMS aligned, 0.24 % turned). A pixel at plane
   coordinates (x, y) subtends dA / (1 + x^2 + y^2)^(3/2) (Sillion & Puech 1989); times the cosine
   at the receiver, (x a_u + y a_v + a_w) / sqrt(1 + x^2 + y^2) with a the receiver normal in view
   coordinates, over pi. Receivers near or inside the bounding sphere fall back to the hemicube.
@@ -127,7 +130,7 @@ def view_vertices(views: Views, vertices: np.ndarray) -> np.ndarray:
     return np.matmul(d, views.basis.transpose(0, 2, 1))
 
 
-FOCUSED_TURN = True
+FOCUSED_TURN = True  # False only to measure it (tests/test_raster.py)
 _TURN = np.arctan(2.0 / (1.0 + np.sqrt(5.0)))
 _TURN_COS, _TURN_SIN = np.cos(_TURN), np.sin(_TURN)
 
