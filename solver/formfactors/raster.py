@@ -170,10 +170,15 @@ def _edges(X, Y, I, area2):
     """Edge functions of each row's triangle, stacked (3, L) per coefficient.
 
     Watertight (the rule of hardware rasterisers): E_k(x, y) = A x + B y + C over the edge from
-    corner k+1 to corner k+2 with A = ya - yb, B = xb - xa, C = xa yb - xb ya. Swapping the
-    endpoints negates A, B and C exactly in floating point (a - b = -(b - a), products commute),
-    so the two triangles that share an edge evaluate bit-identical values of opposite sign at
-    every pixel centre and none falls through the crack. F_k = s E_k (s = sign of the area) is
+    corner k+1 to corner k+2 with A = ya - yb, B = xb - xa and C = -(A px + B py), p the edge's
+    lexicographically smaller endpoint (float64), or C = -(A (xa + xb) + B (ya + yb)) / 2 (float32,
+    no np.where). Swapping the endpoints negates A, B and C exactly in floating point (a - b =
+    -(b - a), sums and products commute), so the two triangles that share an edge evaluate
+    bit-identical values of opposite sign at every pixel centre and none falls through the crack.
+    The anchored form also gives E = 0 exactly at a centre on an axis-aligned edge through p, so
+    two collinear edges of different lengths from p (a triangle clipped at the near plane beside
+    an unclipped one) share those centres out by the rule below; the float32 form (only for a
+    closed lamp's unclipped focused view) lost a hemicube column there, C = xa yb - xb ya more. F_k = s E_k (s = sign of the area) is
     positive inside. A centre exactly on an edge (F_k = 0) belongs to the triangle whose inward
     edge normal s (A, B) points to +x, or to +y when A = 0 (the top-left rule): exactly one of the
     two. Barycentrics b_k = F_k / |2 area|; depth 1/w = sum_k F_k q_k with q_k = (1/w_k) / |2 area|."""
@@ -183,7 +188,12 @@ def _edges(X, Y, I, area2):
     a, b = (1, 2, 0), (2, 0, 1)
     A = (Y[a, :] - Y[b, :]) * s
     B = (X[b, :] - X[a, :]) * s
-    C = (X[a, :] * Y[b, :] - X[b, :] * Y[a, :]) * s
+    if X.dtype == np.float32:
+        C = (A * (X[a, :] + X[b, :]) + B * (Y[a, :] + Y[b, :])) * -0.5
+    else:  # anchored at the lexicographically smaller endpoint (2 np.where per edge)
+        xa, ya, xb, yb = X[a, :], Y[a, :], X[b, :], Y[b, :]
+        swap = (xa > xb) | ((xa == xb) & (ya > yb))
+        C = -(A * np.where(swap, xb, xa) + B * np.where(swap, yb, ya))
     own = (A > 0) | ((A == 0) & (B > 0))
     bits = np.int32 if X.dtype == np.float32 else np.int64
     T = (~own).astype(bits).view(X.dtype)  # 0 or the least subnormal (its bits; F >= T > 0: F > 0)
