@@ -10,7 +10,10 @@ how a pixel is weighted:
   perpendicular-rectangle factors (Modest #11). The faces then sum to 1 exactly, instead of the
   midpoint rule's 1 + 0.542 / N^2 (view_factors.md section 4.1).
 - focused: one image plane perpendicular to the direction of the lamp's bounding sphere, its window
-  the bounding box of the lamp's projection, so a small far lamp fills the image. A pixel at plane
+  the bounding box of the lamp's projection, so a small far lamp fills the image. Its pixel grid is
+  turned by atan(1 / golden ratio) about the view axis (FOCUSED_TURN; as ortho.py's views): tied to
+  the world axes, a lamp's straight edges (a stick's legs) fell along pixel rows and every edge
+  pixel erred alike (lying 3U stick, focused 48 on the desk: 1.26 % RMS aligned, 0.24 % turned). A pixel at plane
   coordinates (x, y) subtends dA / (1 + x^2 + y^2)^(3/2) (Sillion & Puech 1989); times the cosine
   at the receiver, (x a_u + y a_v + a_w) / sqrt(1 + x^2 + y^2) with a the receiver normal in view
   coordinates, over pi. Receivers near or inside the bounding sphere fall back to the hemicube.
@@ -127,6 +130,11 @@ def view_vertices(views: Views, vertices: np.ndarray) -> np.ndarray:
     return np.matmul(d, views.basis.transpose(0, 2, 1))
 
 
+FOCUSED_TURN = True  # False only to measure it (tests/test_raster.py)
+_TURN = np.arctan(2.0 / (1.0 + np.sqrt(5.0)))
+_TURN_COS, _TURN_SIN = np.cos(_TURN), np.sin(_TURN)
+
+
 def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
                   vertices: np.ndarray, n_emit_vertices: int, n: int):
     """One view per receiver aimed at the lamp, window = bounding box of the lamp's projection,
@@ -135,6 +143,8 @@ def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
     w = centre[None, :] - points
     w /= np.linalg.norm(w, axis=1)[:, None]
     u, v = tangent_frames(w)
+    if FOCUSED_TURN:
+        u, v = _TURN_COS * u + _TURN_SIN * v, _TURN_COS * v - _TURN_SIN * u
     basis = np.stack([u, v, w], 1)  # (R, 3, 3)
     views = Views(points.copy(), basis, *np.zeros((4, len(points))),
                   np.zeros(len(points), np.int64), np.zeros(len(points), np.int64))
@@ -159,8 +169,9 @@ def _active_pairs(points, normals, ctx):
     some corner is above the receiver's horizon. Returns (mask (R, T_all), front (R, T_emit))."""
     te = ctx.n_emit
     pn = np.einsum("ri,ri->r", points, normals)
-    if ctx.n_emit == len(ctx.all_tri_idx) and (normals @ ctx.centre - pn >= ctx.radius).all():
-        above = np.ones((len(points), te), dtype=bool)  # the whole bounding sphere is above
+    inside_sphere = len(ctx.all_tri_idx) == te + ctx.n_lids  # the lids lie on the emitter's holes
+    if inside_sphere and (normals @ ctx.centre - pn >= ctx.radius).all():
+        above = np.ones((len(points), len(ctx.all_tri_idx)), dtype=bool)  # the whole bounding sphere is above
     else:
         hv = (ctx.all_vertices @ normals.T - pn[None, :]) > 0  # (V, R)
         t = ctx.all_tri_idx
@@ -169,6 +180,9 @@ def _active_pairs(points, normals, ctx):
     mask = above
     if ctx.closed:
         mask[:, :te] &= front
+        if ctx.n_lids:  # the lids are oriented outward with the emitter (mesh.cap_holes): cull them alike
+            lid = ctx.all_planes[te:te + ctx.n_lids]
+            mask[:, te:te + ctx.n_lids] &= points @ lid[:, :3].T - lid[:, 3][None, :] > 0
     if not CULL:  # measurement switch (bench/): rasterise everything, same answer, more work
         mask = np.ones_like(mask)
     return mask, front & above[:, :te]
@@ -262,6 +276,21 @@ def _probe_unblocked(points, normals, ctx, tri):
     return out
 
 
+SINGLE_MAX_RESOLUTION = 512  # float32 rasterisation up to this focused resolution (raster.py)
+
+
+def _single(view, method, n, ctx) -> bool:
+    """float32 for the focused view of a closed lamp alone (or closed by its lids): every vertex is
+    then beyond the near plane, pixel coordinates are at most SINGLE_MAX_RESOLUTION (float32 rounds
+    an edge function there by < 0.03 pixel^2), and with back faces culled no two rasterised
+    triangles overlap near a shared edge, where float32's depths (6e-8 relative) could pick the
+    wrong one: overlaps are between different parts of the lamp, far apart in depth. Open lamps
+    (back faces as blockers), occluders (near the receiver, possibly coplanar) and hemicubes keep
+    float64."""
+    return (view == "focused" and method != "hybrid" and n <= SINGLE_MAX_RESOLUTION and ctx.closed
+            and CULL and len(ctx.all_tri_idx) == ctx.n_emit + ctx.n_lids)
+
+
 def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method: str, n: int,
                            view: str) -> np.ndarray:
     """Form factors (R, T_emit) by rasterisation; view 'hemicube' or 'focused'."""
@@ -296,12 +325,14 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
     vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
     pair_view, pair_tri = np.nonzero(vmask)
     stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
-                      hybrid=(method == "hybrid"))
+                      hybrid=(method == "hybrid"), single=_single(view, method, n, ctx))
     emit = pair_tri < te
     key = (pair_view[emit] // per) * te + pair_tri[emit]
     win = np.bincount(key, weights=stats.win_weight[emit], minlength=r * te).reshape(r, te)
     if method != "hybrid":
-        return np.where(front, win, 0.0)
+        # a closed emitter's back faces were never rasterised (the mask culls them), so only an
+        # open one's blockers need zeroing (np.where on a random mask is slow)
+        return win if ctx.closed and CULL else np.where(front, win, 0.0)
     inw = np.bincount(key, weights=stats.in_weight[emit], minlength=r * te).reshape(r, te)
     inn = np.bincount(key, weights=stats.in_count[emit], minlength=r * te).reshape(r, te)
     winn = np.bincount(key, weights=stats.win_count[emit], minlength=r * te).reshape(r, te)
