@@ -96,6 +96,7 @@ class SolveSettings:
     lamp_samples: int = 256         # lamp patches for the lamp-side balance (0: every patch)
     memory_budget_bytes: int = 1 << 30  # stored form-factor rows; beyond it rows are recomputed
     accuracy: float | None = None   # direct stage: target relative RMS error (None: fixed settings)
+    lamp_stand_in: bool = False     # coarse stand-in for absorbing lamps in far exchange rows (opt-in)
 
 
 def _check_number(what: str, value, lo=None, hi=None, lo_open=False, hi_open=False):

@@ -480,7 +480,10 @@ def test_stand_in_keeps_the_answers_of_the_fine_mesh(monkeypatch):
     |absorbed change| stays within that (plus the two runs' residuals). The grid's indirect light
     moves by the same fraction of the light reflected in all (2 B / ((1 - rho_max) x first bounce)),
     taken as its relative tolerance."""
-    st = SolveSettings(method="hemicube", resolution=32, lamp_samples=16, exchange_resolution=32)
+    st = SolveSettings(method="hemicube", resolution=32, lamp_samples=16, exchange_resolution=32,
+                       lamp_stand_in=True)
+    assert "stand_ins" not in solve_scene(lamp_in_room(), SolveSettings(  # opt-in: off by default
+        method="hemicube", resolution=32, lamp_samples=16, exchange_resolution=32)).decisions["exchange"]
     monkeypatch.setattr(R, "STANDIN_MAX_TRIANGLES", 10 ** 9)
     fine = solve_scene(lamp_in_room(), st)
     assert "stand_ins" not in fine.decisions["exchange"]

@@ -11,6 +11,9 @@
     lamp_samples = 256         # lamp patches sampled for the lamp side of the balance; 0: all
     accuracy = 0.005           # direct stage: target relative RMS error (as the irradiance command's
                                # --tolerance); absent: the command's --tolerance or its default 0.005
+    lamp_stand_in = false      # true: a coarse stand-in for lamps that only absorb, in the exchange
+                               # rows far from them (faster; moves receiver patches that see a
+                               # bright surface through the lamp: docs/radiosity.md section 1)
     [[object]]
     name = "Lamp"
     mesh = "lamp.obj"          # OBJ or PLY, path relative to this file
@@ -38,7 +41,8 @@ from .meshio import UNITS, read_mesh_report, read_points_csv
 
 TOP_KEYS = {"unit", "solve", "object", "grid"}
 SOLVE_KEYS = {"method": str, "resolution": int, "indirect": bool, "tolerance": float,
-              "max_iterations": int, "exchange_resolution": int, "lamp_samples": int, "accuracy": float}
+              "max_iterations": int, "exchange_resolution": int, "lamp_samples": int, "accuracy": float,
+              "lamp_stand_in": bool}
 OBJECT_KEYS = {"name": str, "mesh": str, "role": str, "flux_lm": float, "flux_w": float,
                "exitance_w_m2": float, "reflectance": float, "patch_size": float}
 GRID_KEYS = {"name": str, "points": str}

@@ -130,8 +130,9 @@ def check_settings(s: SolveSettings) -> SolveSettings:
                 or not lo <= int(v) <= hi:
             raise SolverError(f"{what} must be 0 or an integer in {lo}..{hi}, got {v!r}")
         setattr(s, what, int(v))
-    if not isinstance(s.indirect, (bool, np.bool_)):
-        raise SolverError(f"indirect must be true or false, got {s.indirect!r}")
+    for what in ("indirect", "lamp_stand_in"):
+        if not isinstance(getattr(s, what), (bool, np.bool_)):
+            raise SolverError(f"{what} must be true or false, got {getattr(s, what)!r}")
     t = s.tolerance
     if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t < 1:
         raise SolverError(f"tolerance must be a number in (0, 1), got {t!r}")
@@ -723,7 +724,8 @@ def _scene_steps(scene, settings, workers, runner):
         # lamps that only absorb and block: a coarse stand-in in the rows far from them
         standins = {}
         for e in emit_idx:
-            si = stand_in(objs[e].mesh, STANDIN_MAX_TRIANGLES) if include[e] and rho_eff[e] == 0 else None
+            use = settings.lamp_stand_in and include[e] and rho_eff[e] == 0
+            si = stand_in(objs[e].mesh, STANDIN_MAX_TRIANGLES) if use else None
             if si is not None:
                 standins[e] = si
         sp, sn = p_off[shooters], pat.normals[shooters]
