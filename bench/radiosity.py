@@ -1,127 +1,338 @@
-"""Scene radiosity benchmark: accuracy against a converged reference, time, memory, scaling.
+"""Scene radiosity benchmark on the bundled office: accuracy against a converged reference,
+Radiance side by side, time and memory against patch count.
 
-    .venv/bin/python bench/radiosity.py [--quick] [--sizes 1000,4000,16000] [--workers 2]
+    .venv/bin/python bench/radiosity.py --reference      # hemilux references (cached, see below)
+    .venv/bin/python bench/radiosity.py --accuracy       # the accuracy ladder against the reference
+    .venv/bin/python bench/radiosity.py --radiance       # Radiance rtrace ladder on the same points
+    .venv/bin/python bench/radiosity.py --scaling [--sizes 1000,4000,16000]
+    .venv/bin/python bench/radiosity.py --timing-only    # the times again, for a quiet machine (~8 min)
 
-Case: blend_scenes/office (two spiral CFLs over a desk in a 4 x 3 x 2.8 m room, ceiling 0.7,
-walls 0.5, floor 0.2), total illuminance on the 0.75 m workplane grid (192 points). Each run is a
-`python -m solver scene` subprocess on a copy of office.toml with the patch size, exchange
-resolution and direct method changed, so its wall time includes process start-up and its peak
-memory is the child's maximum resident set size (ru_maxrss of the process and its workers).
+Case: blend_scenes/office/office.toml (two spiral CFLs of 900 lm over a desk in a 4 x 3 x 2.8 m
+room, ceiling 0.7, walls 0.5, floor 0.2, desk 0.3, ballasts 0.5): total illuminance E on the
+0.75 m workplane grid (96 points). Every hemilux run is a `python -m solver scene` subprocess on a
+copy of office.toml with [solve] and the patch sizes changed (the copy is written from the parsed
+file, so keys added to office.toml later are kept), `--workers 2`; its wall time includes process
+start-up; its peak memory is the largest resident set of the process and its workers (os.wait4).
+The 1-minute load average is recorded before and after each run: the machine is shared.
 
-Tables printed:
-1. accuracy and time: RMS and max error of E on the grid against the reference run (finest
-   patches, exchange hemicube 128, tolerance 1e-5) for a ladder of settings;
-2. scaling: wall time and peak memory against the number of patches (room patch size chosen for
-   about 1k / 4k / 16k patches), growth per doubling = (t2 / t1) ^ (1 / log2(n2 / n1)).
-The machine's load average is printed next to each run.
+References (bench/data/office_reference.json, computed once; --recompute recomputes them):
+  `fine`: room patches 0.2 m, desk 0.15 m, exchange hemicube 128, direct focused 96, tolerance
+  1e-5; `coarse`: the same at room 0.3 m, desk 0.2 m (their difference bounds the fine one's
+  discretisation error), and Radiance runs (bench/office_radiance.py): the direct part by
+  `rtrace -ab 0` with every lamp triangle a `light` source (the independent check of the direct
+  stage), the total by `rtrace -ab 2` (the independent check of the interreflections).
+Errors are relative to the reference per point: RMS and max over the 96 points, in %.
+Results go to docs/radiosity_bench.json (one key per part, merged into what is there).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import re
-import resource
 import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-OFFICE = ROOT / "blend_scenes" / "office"
+OFFICE = ROOT / "blend_scenes" / "office" / "office.toml"
+CACHE = ROOT / "bench" / "data" / "office_reference.json"
+OUT_JSON = ROOT / "docs" / "radiosity_bench.json"
+PY = sys.executable
+DESK = "Desk"
+
+REF_FINE = dict(room=0.2, desk=0.15, exchange=128, method="focused", resolution=96, tolerance=1e-5)
+REF_COARSE = dict(room=0.3, desk=0.2, exchange=128, method="focused", resolution=96, tolerance=1e-5)
+# the accuracy ladder, cheap to fine (room patch m, desk patch m, exchange hemicube, direct method)
+LADDER = [dict(room=0.6, desk=0.3, exchange=32), dict(room=0.4, desk=0.25, exchange=64),  # = office.toml
+          dict(room=0.3, desk=0.2, exchange=64), dict(room=0.25, desk=0.15, exchange=64),
+          REF_COARSE]  # the last one from the reference cache unless --timing-only
+# Radiance: the lamps as `light` (every triangle a source) or `glow` (found by ambient rays only)
+RADIANCE_DIRECT = "light -ab 0 -ds 0.2 -dj 0 -dt 0 -dc 1"
+RADIANCE_LADDER = ["glow -ab 3 -ad 512 -as 256 -aa 0.2 -ar 16 -lw 1e-3",
+                   "glow -ab 4 -ad 1024 -as 512 -aa 0.15 -ar 32 -lw 1e-3",
+                   "light -ab 1 -ad 64 -as 0 -aa 0 -lw 1e-4 -dt 0.03 -dc 0.5 -ds 0.2",
+                   "light -ab 2 -ad 256 -as 128 -aa 0.2 -ar 16 -lw 1e-3 -dt 0.05 -dc 0.5 -ds 0.2"]
 
 
-def scene_text(patch_room: float, patch_desk: float, exchange: int, method: str, resolution: int,
-               tolerance: float) -> str:
-    t = (OFFICE / "office.toml").read_text()
-    t = re.sub(r"patch_size = 0\.4\b", f"patch_size = {patch_room}", t)
-    t = re.sub(r"patch_size = 0\.25\b", f"patch_size = {patch_desk}", t)
-    t = t.replace('method = "auto"', f'method = "{method}"\nresolution = {resolution}\n'
-                  f'exchange_resolution = {exchange}')
-    t = t.replace("tolerance = 0.001", f"tolerance = {tolerance}")
-    return t
+def load1() -> float:
+    return round(os.getloadavg()[0], 2)
 
 
-def run(patch_room, patch_desk, exchange, method="auto", resolution=0, tolerance=1e-3, workers=2):
-    with tempfile.TemporaryDirectory(dir=OFFICE) as tmp:  # inside office/: the mesh paths resolve
-        f = Path(tmp) / "bench.toml"
-        f.write_text(scene_text(patch_room, patch_desk, exchange, method, resolution, tolerance).replace(
-            'mesh = "', 'mesh = "../').replace('points = "', 'points = "../'))
+# ---------------------------------------------------------------------------------------------
+# hemilux runs
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(v)
+
+
+def scene_copy(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, indirect=True,
+               src=OFFICE) -> str:
+    """office.toml with the solve settings and patch sizes changed, absolute mesh paths."""
+    doc = tomllib.loads(src.read_text())
+    solve = dict(doc.get("solve", {}))
+    solve.update(method=method, resolution=int(resolution), exchange_resolution=int(exchange),
+                 tolerance=float(tolerance), indirect=bool(indirect))
+    lines = [f"unit = {_toml_value(doc.get('unit', 'm'))}", "[solve]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in solve.items()]
+    for o in doc["object"]:
+        o = dict(o, mesh=str((src.parent / o["mesh"]).resolve()))
+        if "patch_size" in o:
+            o["patch_size"] = float(desk if o["name"] == DESK else room)
+        lines += ["[[object]]"] + [f"{k} = {_toml_value(v)}" for k, v in o.items()]
+    for g in doc.get("grid", []):
+        g = dict(g, points=str((src.parent / g["points"]).resolve()))
+        lines += ["[[grid]]"] + [f"{k} = {_toml_value(v)}" for k, v in g.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, workers=2, indirect=True):
+    """One `python -m solver scene` subprocess; returns the grid's E, E_direct, E_indirect and the
+    run's wall time, peak memory, patch counts, load before / after."""
+    with tempfile.TemporaryDirectory(prefix="hemilux_bench_") as tmp:
+        f = Path(tmp) / "office.toml"
+        f.write_text(scene_copy(room, desk, exchange, method, resolution, tolerance, indirect))
         out = Path(tmp) / "out"
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        load = os.getloadavg()[0]
+        errf = open(Path(tmp) / "stderr", "w+")
+        before = load1()
         t0 = time.perf_counter()
-        p = subprocess.run([sys.executable, "-m", "solver", "scene", str(f), "--out", str(out), "--quiet",
-                            "--workers", str(workers)], cwd=ROOT, capture_output=True, text=True)
+        p = subprocess.Popen([PY, "-m", "solver", "scene", str(f), "--out", str(out), "--quiet",
+                              "--workers", str(workers)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=errf)
+        _, status, ru = os.wait4(p.pid, 0)
         wall = time.perf_counter() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
         if p.returncode != 0:
-            raise RuntimeError(p.stderr)
-        peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+            errf.seek(0)
+            raise RuntimeError(errf.read())
         doc = json.loads((out / "summary.json").read_text())
         grid = np.loadtxt(out / "Workplane.csv", delimiter=",", skiprows=1)
-    return dict(e=grid[:, 6], e_ind=grid[:, 8], wall=wall, patches=doc["patches"], doc=doc,
-                shooting=doc["decisions"].get("exchange", {}).get("shooting_patches", 0),
-                peak_mb=max(peak, before) / 1024.0, load=load)
+    ex = doc["decisions"].get("exchange", {})
+    r = dict(settings=dict(room=room, desk=desk, exchange=exchange, method=method, resolution=resolution,
+                           tolerance=tolerance, indirect=indirect, workers=workers),
+             e=grid[:, 6].tolist(), e_direct=grid[:, 7].tolist(), e_indirect=grid[:, 8].tolist(),
+             wall_s=round(wall, 2), solver_s=round(doc["seconds"], 2), peak_mb=round(ru.ru_maxrss / 1024.0, 1),
+             patches=doc["patches"], shooting=ex.get("shooting_patches", 0), iterations=doc["iterations"],
+             load_before=before, load_after=load1(), grid_mean=float(grid[:, 6].mean()),
+             direct_method=sorted({v["method"] for v in doc["decisions"]["emitters"].values()}))
+    return r
 
 
-def err(e, ref):
-    rel = (e - ref) / ref
-    return 100 * float(np.sqrt((rel ** 2).mean())), 100 * float(np.abs(rel).max())
+def errors(e, ref):
+    rel = (np.asarray(e) - ref) / ref
+    return round(100 * float(np.sqrt((rel ** 2).mean())), 3), round(100 * float(np.abs(rel).max()), 3), \
+        round(100 * float(rel.mean()), 3)
+
+
+# ---------------------------------------------------------------------------------------------
+# cache and output
+
+
+def read_json(path):
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def write_json(path, key, value):
+    doc = read_json(path)
+    doc[key] = value
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def reference(a, need=("fine",)):
+    """The cached references, computing the missing ones (or all with --recompute)."""
+    cache = {} if a.recompute else read_json(CACHE)
+    for key, s in (("fine", REF_FINE), ("coarse", REF_COARSE)):
+        if key in need and key not in cache:
+            print(f"computing reference {key} ({s}) ...", flush=True)
+            cache[key] = run(workers=a.workers, **s)
+            write_json(CACHE, key, cache[key])
+    for key, params in (("radiance_direct", RADIANCE_DIRECT), ("radiance_total", RADIANCE_LADDER[-1])):
+        if key in need and key not in cache:
+            print(f"computing Radiance {key} ({params}) ...", flush=True)
+            cache[key] = radiance_run(params)
+            write_json(CACHE, key, cache[key])
+    return cache
+
+
+def radiance_run(params: str, nproc=2):
+    sys.path.insert(0, str(ROOT / "bench"))
+    import office_radiance
+    words = params.split()
+    before = load1()
+    e, secs, info = office_radiance.radiance_scene_grid(OFFICE, words[1:], lamp=words[0], nproc=nproc)
+    return dict(params=params, e=e.tolist(), seconds=round(secs, 2), load_before=before, load_after=load1(),
+                grid_mean=float(e.mean()), **{k: info[k] for k in ("nproc", "scale", "rgb_spread")})
+
+
+def header(what):
+    print(f"# bench/radiosity.py {what}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+          f"{os.cpu_count()} cores, load {load1()}", flush=True)
+
+
+def fmt_settings(s):
+    d = f"{s['method']} {s['resolution']}" if s.get("resolution") else s.get("method", "auto")
+    return f"| {s['room']} | {s['desk']} | {s['exchange']} | {d} | {s['tolerance']:g} |"
+
+
+# ---------------------------------------------------------------------------------------------
+# the parts
+
+
+def part_reference(a):
+    header("reference")
+    c = reference(a, ("fine", "coarse", "radiance_direct", "radiance_total"))
+    fine = np.array(c["fine"]["e"])
+    fd, fi = np.array(c["fine"]["e_direct"]), np.array(c["fine"]["e_indirect"])
+    print("\n| reference | mean E lux | mean E_direct | mean E_indirect | RMS % vs fine | max % | mean % | time s | load |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    rows = {}
+    for key in ("fine", "coarse"):
+        r = c[key]
+        rms, mx, mean = errors(r["e"], fine)
+        rows[key] = dict(settings=r["settings"], rms=rms, max=mx, mean=mean)
+        print(f"| hemilux {key} {r['settings']['room']} m / {r['settings']['exchange']} | {r['grid_mean']:.3f} | "
+              f"{np.mean(r['e_direct']):.3f} | {np.mean(r['e_indirect']):.3f} | {rms} | {mx} | {mean} | "
+              f"{r['wall_s']} | {r['load_before']}-{r['load_after']} |")
+    rd = np.array(c["radiance_direct"]["e"])
+    rms, mx, mean = errors(rd, fd)
+    rows["radiance_direct_vs_fine_direct"] = dict(rms=rms, max=mx, mean=mean)
+    print(f"| Radiance direct `{c['radiance_direct']['params']}` | {rd.mean():.3f} (direct) | vs fine E_direct | | "
+          f"{rms} | {mx} | {mean} | {c['radiance_direct']['seconds']} | {c['radiance_direct']['load_before']} |")
+    rt = np.array(c["radiance_total"]["e"])
+    rms, mx, mean = errors(rt, fine)
+    rows["radiance_total_vs_fine"] = dict(rms=rms, max=mx, mean=mean)
+    ri = rt - rd
+    irel = (ri - fi) / fine
+    rows["radiance_indirect_vs_fine"] = dict(rms=round(100 * float(np.sqrt((irel ** 2).mean())), 3),
+                                             mean=round(100 * float(irel.mean()), 3),
+                                             radiance_indirect_mean=float(ri.mean()), fine_indirect_mean=float(fi.mean()))
+    print(f"| Radiance total `{c['radiance_total']['params']}` | {rt.mean():.3f} | | {ri.mean():.3f} (total - direct) | "
+          f"{rms} | {mx} | {mean} | {c['radiance_total']['seconds']} | {c['radiance_total']['load_before']} |")
+    print(f"indirect: Radiance (total - direct) mean {ri.mean():.3f} lux, hemilux fine {fi.mean():.3f}; "
+          f"difference per point RMS {rows['radiance_indirect_vs_fine']['rms']} % of E, mean "
+          f"{rows['radiance_indirect_vs_fine']['mean']} % of E")
+    write_json(OUT_JSON, "reference", rows)
+
+
+def part_accuracy(a, ladder=LADDER):
+    header("accuracy")
+    cache = reference(a)
+    fine = np.array(cache["fine"]["e"])
+    print("\n| room patch m | desk patch m | exchange | direct | tolerance | patches (shooting) | RMS % | max % | mean % "
+          "| wall s | peak MB | load before-after |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    rows = []
+    for s in ladder:
+        if s == REF_COARSE and not a.timing_only:
+            r = reference(a, ("coarse",))["coarse"]
+        else:
+            r = run(workers=a.workers, **s)
+        rms, mx, mean = errors(r["e"], fine)
+        rows.append({k: v for k, v in r.items() if not k.startswith("e")} | dict(rms=rms, max=mx, mean=mean))
+        print(f"{fmt_settings(r['settings'])} {r['patches']} ({r['shooting']}) | {rms} | {mx} | {mean} | "
+              f"{r['wall_s']} | {r['peak_mb']:.0f} | {r['load_before']}-{r['load_after']} |", flush=True)
+    return rows
+
+
+def part_radiance(a, ladder=RADIANCE_LADDER):
+    header("radiance")
+    cache = reference(a)
+    fine_total, fine_direct = np.array(cache["fine"]["e"]), np.array(cache["fine"]["e_direct"])
+    print("\n| lamp and rtrace options (-n 2) | mean E lux | RMS % | max % | mean % | time s | load before-after |")
+    print("|---|---|---|---|---|---|---|")
+    rows = []
+    for params in ladder:
+        cached = [v for v in cache.values() if isinstance(v, dict) and v.get("params") == params]
+        r = cached[0] if cached and not a.rerun_radiance else radiance_run(params)
+        direct_only = " -ab 0 " in f" {params} "  # against the reference's direct part
+        rms, mx, mean = errors(r["e"], fine_direct if direct_only else fine_total)
+        rows.append({k: v for k, v in r.items() if k != "e"} | dict(rms=rms, max=mx, mean=mean,
+                                                                    against="E_direct" if direct_only else "E"))
+        print(f"| {params}{' (against E_direct)' if direct_only else ''} | {r['grid_mean']:.3f} | {rms} | {mx} | {mean} | {r['seconds']} | "
+              f"{r['load_before']}-{r['load_after']} |", flush=True)
+    return rows
+
+
+def patch_size_for(n: int) -> float:
+    """Room (and desk) patch size giving about n shooting patches (make_patches counts)."""
+    sys.path.insert(0, str(ROOT))
+    from solver.formats.scenefile import read_scene_file
+    scene = read_scene_file(OFFICE)[0]
+    from solver.mesh import make_patches
+    objs = [o for o in scene.objects if o.role != "emitter"]
+
+    def count(h):
+        return sum(len(make_patches(o.mesh, h if o.patch_size_m else None)) for o in objs)
+
+    lo, hi = 0.05, 3.0  # count falls with h
+    for _ in range(30):
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if count(mid) > n else (lo, mid)
+    return round(hi, 3)
+
+
+def part_scaling(a):
+    header("scaling")
+    print("\n| target | room patch m | shooting patches | in the exchange | wall s | solver s | peak MB | load "
+          "| growth per doubling (time, memory) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    rows, prev = [], None
+    for n in [int(x) for x in a.sizes.split(",")]:
+        h = patch_size_for(n)
+        r = run(h, h, 64, workers=a.workers)
+        g = {}
+        if prev is not None:
+            k = 1 / np.log2(r["shooting"] / prev["shooting"])
+            g = dict(time=round((r["wall_s"] / prev["wall_s"]) ** k, 2), memory=round((r["peak_mb"] / prev["peak_mb"]) ** k, 2))
+        rows.append({k: v for k, v in r.items() if not k.startswith("e")} | dict(target=n, growth_per_doubling=g))
+        gs = f"{g['time']}x, {g['memory']}x" if g else ""
+        print(f"| {n} | {h} | {r['shooting']} | {r['patches']} | {r['wall_s']} | {r['solver_s']} | {r['peak_mb']:.0f} "
+              f"| {r['load_before']}-{r['load_after']} | {gs} |", flush=True)
+        prev = r
+    return rows
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="skip the reference ladder's finest runs")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--reference", action="store_true", help="references and their agreement")
+    ap.add_argument("--accuracy", action="store_true", help="the hemilux ladder against the reference")
+    ap.add_argument("--radiance", action="store_true", help="the Radiance ladder against the reference")
+    ap.add_argument("--scaling", action="store_true", help="time and memory against patch count")
+    ap.add_argument("--timing-only", action="store_true",
+                    help="re-measure the times (ladder, Radiance direct and glow, scaling 1k/4k/16k): ~8 min quiet")
     ap.add_argument("--sizes", default="1000,4000,16000")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--reference-patch", type=float, default=0.1)
-    ap.add_argument("--scaling-only", action="store_true", help="only the time / memory table")
+    ap.add_argument("--recompute", action="store_true", help="recompute the cached references")
+    ap.add_argument("--rerun-radiance", action="store_true", help="rerun Radiance settings found in the cache")
+    ap.add_argument("--json", type=Path, default=None, help="output JSON (default docs/radiosity_bench.json)")
     a = ap.parse_args(argv)
-    print(f"# bench/radiosity.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-          f"{os.cpu_count()} cores, workers {a.workers}")
-    if not a.scaling_only:
-        accuracy(a)
-    scaling(a)
-
-
-def accuracy(a):
-    ref = run(a.reference_patch, 0.05, 128, "focused", 96, 1e-5, a.workers)
-    print(f"reference: room patches {a.reference_patch} m, desk 0.05 m, exchange 128, focused 96, "
-          f"tolerance 1e-5: {ref['patches']} patches, {ref['wall']:.1f} s (load {ref['load']:.1f}); "
-          f"grid mean {ref['e'].mean():.2f} lux, indirect share {ref['e_ind'].mean() / ref['e'].mean():.3f}")
-    print("\n| room patch | exchange | direct | patches | RMS % | max % | indirect RMS % | wall s | peak MB | load |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    ladder = [(0.5, 32, "auto", 0), (0.35, 64, "auto", 0), (0.25, 64, "auto", 0), (0.2, 64, "auto", 0)]
-    if not a.quick:
-        ladder += [(0.15, 64, "auto", 0), (0.2, 128, "auto", 0)]
-    for patch, ex, meth, res in ladder:
-        r = run(patch, 0.1, ex, meth, res, 1e-3, a.workers)
-        rms, mx = err(r["e"], ref["e"])
-        irms = 100 * float(np.sqrt((((r["e_ind"] - ref["e_ind"]) / ref["e"]) ** 2).mean()))
-        print(f"| {patch} | {ex} | {meth} | {r['patches']} | {rms:.3f} | {mx:.3f} | {irms:.3f} | "
-              f"{r['wall']:.1f} | {r['peak_mb']:.0f} | {r['load']:.1f} |", flush=True)
-
-
-def scaling(a):
-    print("\n| target patches | room patch m | patches (shooting) | wall s | peak MB | load | growth per doubling |")
-    print("|---|---|---|---|---|---|---|")
-    prev = None
-    for n in [int(x) for x in a.sizes.split(",")]:
-        # make_patches cuts each room triangle (hypotenuse about 5 m) into k^2 with k = 5 / h, and
-        # the 12 room triangles dominate: n = 12 k^2 + desk and ballasts (about 800 at h >= 0.25)
-        h = 5.0 / np.sqrt(max(n - 800, 200) / 12.0)
-        r = run(round(h, 4), max(0.05, round(h, 4)), 64, "auto", 0, 1e-3, a.workers)
-        g = ""
-        if prev is not None:
-            k = 1 / np.log2(r['shooting'] / prev['shooting'])
-            g = f"{(r['wall'] / prev['wall']) ** k:.2f}x time, {(r['peak_mb'] / prev['peak_mb']) ** k:.2f}x memory"
-        print(f"| {n} | {h:.3f} | {r['patches']} ({r['shooting']}) | {r['wall']:.1f} | {r['peak_mb']:.0f} | "
-              f"{r['load']:.1f} | {g} |",
-              flush=True)
-        prev = r
+    global OUT_JSON
+    if a.json:
+        OUT_JSON = a.json
+    if not (a.reference or a.accuracy or a.radiance or a.scaling or a.timing_only):
+        ap.error("choose at least one of --reference, --accuracy, --radiance, --scaling, --timing-only")
+    if a.reference:
+        part_reference(a)
+    if a.accuracy:
+        write_json(OUT_JSON, "accuracy", part_accuracy(a))
+    if a.radiance:
+        write_json(OUT_JSON, "radiance", part_radiance(a))
+    if a.scaling:
+        write_json(OUT_JSON, "scaling", part_scaling(a))
+    if a.timing_only:
+        a.rerun_radiance = True
+        write_json(OUT_JSON, "accuracy_quiet", part_accuracy(a))
+        write_json(OUT_JSON, "radiance_quiet", part_radiance(a, [RADIANCE_DIRECT] + RADIANCE_LADDER[:2]))
+        write_json(OUT_JSON, "scaling_quiet", part_scaling(a))
 
 
 if __name__ == "__main__":
