@@ -49,14 +49,16 @@ REF_FINE = dict(room=0.2, desk=0.15, exchange=128, method="focused", resolution=
 REF_COARSE = dict(room=0.3, desk=0.2, exchange=128, method="focused", resolution=96, tolerance=1e-5)
 # the accuracy ladder, cheap to fine (room patch m, desk patch m, exchange hemicube, direct method)
 LADDER = [dict(room=0.6, desk=0.3, exchange=32), dict(room=0.4, desk=0.25, exchange=64),  # = office.toml
-          dict(room=0.3, desk=0.2, exchange=64), dict(room=0.25, desk=0.15, exchange=64),
+          dict(room=0.3, desk=0.2, exchange=64), dict(room=0.4, desk=0.25, exchange=128),
           REF_COARSE]  # the last one from the reference cache unless --timing-only
 # Radiance: the lamps as `light` (every triangle a source) or `glow` (found by ambient rays only)
 RADIANCE_DIRECT = "light -ab 0 -ds 0.2 -dj 0 -dt 0 -dc 1"
-RADIANCE_LADDER = ["glow -ab 3 -ad 512 -as 256 -aa 0.2 -ar 16 -lw 1e-3",
-                   "glow -ab 4 -ad 1024 -as 512 -aa 0.15 -ar 32 -lw 1e-3",
+RADIANCE_TOTAL = "light -ab 6 -ad 256 -as 128 -aa 0.2 -ar 16 -lw 1e-3 -dt 0.05 -dc 0.5 -ds 0.2"
+RADIANCE_LADDER = [RADIANCE_DIRECT,
+                   "glow -ab 3 -ad 512 -as 256 -aa 0.2 -ar 16 -lw 1e-3",
                    "light -ab 1 -ad 64 -as 0 -aa 0 -lw 1e-4 -dt 0.03 -dc 0.5 -ds 0.2",
-                   "light -ab 2 -ad 256 -as 128 -aa 0.2 -ar 16 -lw 1e-3 -dt 0.05 -dc 0.5 -ds 0.2"]
+                   RADIANCE_TOTAL]
+RADIANCE_QUIET = RADIANCE_LADDER[:3]  # --timing-only: the total (-ab 6) takes too long to repeat
 
 
 def load1() -> float:
@@ -126,6 +128,20 @@ def run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, worke
     return r
 
 
+def roughness(e_indirect, e, points):
+    """RMS (% of E) of what a degree-4 polynomial in x, y leaves of E_indirect on the workplane: the
+    indirect light on an upward plane 2 m under a diffuse ceiling varies slowly, so this is mostly
+    the per-point noise of the final gather over piecewise-constant patch radiosities."""
+    x, y = points[:, 0], points[:, 1]
+    A = np.stack([x ** i * y ** j for i in range(5) for j in range(5) if i + j <= 4], 1)
+    c, *_ = np.linalg.lstsq(A, e_indirect, rcond=None)
+    return round(100 * float(np.sqrt((((e_indirect - A @ c) / e) ** 2).mean())), 3)
+
+
+def grid_points():
+    return np.loadtxt(OFFICE.parent / "workplane.csv", delimiter=",", skiprows=1)[:, :3]
+
+
 def errors(e, ref):
     rel = (np.asarray(e) - ref) / ref
     return round(100 * float(np.sqrt((rel ** 2).mean())), 3), round(100 * float(np.abs(rel).max()), 3), \
@@ -155,7 +171,7 @@ def reference(a, need=("fine",)):
             print(f"computing reference {key} ({s}) ...", flush=True)
             cache[key] = run(workers=a.workers, **s)
             write_json(CACHE, key, cache[key])
-    for key, params in (("radiance_direct", RADIANCE_DIRECT), ("radiance_total", RADIANCE_LADDER[-1])):
+    for key, params in (("radiance_direct", RADIANCE_DIRECT), ("radiance_total", RADIANCE_TOTAL)):
         if key in need and key not in cache:
             print(f"computing Radiance {key} ({params}) ...", flush=True)
             cache[key] = radiance_run(params)
@@ -198,10 +214,14 @@ def part_reference(a):
     for key in ("fine", "coarse"):
         r = c[key]
         rms, mx, mean = errors(r["e"], fine)
-        rows[key] = dict(settings=r["settings"], rms=rms, max=mx, mean=mean)
+        rough = roughness(np.array(r["e_indirect"]), np.array(r["e"]), grid_points())
+        rows[key] = dict(settings=r["settings"], rms=rms, max=mx, mean=mean, roughness=rough,
+                         grid_mean=r["grid_mean"], patches=r["patches"], shooting=r["shooting"],
+                         wall_s=r["wall_s"], peak_mb=r["peak_mb"], load=[r["load_before"], r["load_after"]])
         print(f"| hemilux {key} {r['settings']['room']} m / {r['settings']['exchange']} | {r['grid_mean']:.3f} | "
               f"{np.mean(r['e_direct']):.3f} | {np.mean(r['e_indirect']):.3f} | {rms} | {mx} | {mean} | "
               f"{r['wall_s']} | {r['load_before']}-{r['load_after']} |")
+        print(f"  roughness of its E_indirect (RMS left by a degree-4 fit, % of E): {rough}")
     rd = np.array(c["radiance_direct"]["e"])
     rms, mx, mean = errors(rd, fd)
     rows["radiance_direct_vs_fine_direct"] = dict(rms=rms, max=mx, mean=mean)
@@ -252,7 +272,12 @@ def part_radiance(a, ladder=RADIANCE_LADDER):
     rows = []
     for params in ladder:
         cached = [v for v in cache.values() if isinstance(v, dict) and v.get("params") == params]
-        r = cached[0] if cached and not a.rerun_radiance else radiance_run(params)
+        if cached and not a.rerun_radiance:
+            r = cached[0]
+        else:
+            r = radiance_run(params)
+            if not a.rerun_radiance:
+                write_json(CACHE, "radiance: " + params, r)
         direct_only = " -ab 0 " in f" {params} "  # against the reference's direct part
         rms, mx, mean = errors(r["e"], fine_direct if direct_only else fine_total)
         rows.append({k: v for k, v in r.items() if k != "e"} | dict(rms=rms, max=mx, mean=mean,
@@ -328,10 +353,10 @@ def main(argv=None):
         write_json(OUT_JSON, "radiance", part_radiance(a))
     if a.scaling:
         write_json(OUT_JSON, "scaling", part_scaling(a))
-    if a.timing_only:
+    if a.timing_only:  # the coarse reference (last rung) is left out: its time is not a target
         a.rerun_radiance = True
-        write_json(OUT_JSON, "accuracy_quiet", part_accuracy(a))
-        write_json(OUT_JSON, "radiance_quiet", part_radiance(a, [RADIANCE_DIRECT] + RADIANCE_LADDER[:2]))
+        write_json(OUT_JSON, "accuracy_quiet", part_accuracy(a, LADDER[:-1]))
+        write_json(OUT_JSON, "radiance_quiet", part_radiance(a, RADIANCE_QUIET))
         write_json(OUT_JSON, "scaling_quiet", part_scaling(a))
 
 
