@@ -257,7 +257,9 @@ def part_accuracy(a, ladder=LADDER):
         else:
             r = run(workers=a.workers, **s)
         rms, mx, mean = errors(r["e"], fine)
-        rows.append({k: v for k, v in r.items() if not k.startswith("e")} | dict(rms=rms, max=mx, mean=mean))
+        rough = roughness(np.array(r["e_indirect"]), np.array(r["e"]), grid_points())
+        rows.append({k: v for k, v in r.items() if not k.startswith("e")} | dict(rms=rms, max=mx, mean=mean,
+                                                                               roughness=rough))
         print(f"{fmt_settings(r['settings'])} {r['patches']} ({r['shooting']}) | {rms} | {mx} | {mean} | "
               f"{r['wall_s']} | {r['peak_mb']:.0f} | {r['load_before']}-{r['load_after']} |", flush=True)
     return rows
