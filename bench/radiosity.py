@@ -22,6 +22,8 @@ References (bench/data/office_reference.json, computed once; --recompute recompu
   `rtrace -ab 0` with every lamp triangle a `light` source (the independent check of the direct
   stage), the total by `rtrace -ab 2` (the independent check of the interreflections).
 Errors are relative to the reference per point: RMS and max over the 96 points, in %.
+--reference and --radiance run Radiance's -ab 6 total when it is not in the cache: over an hour
+on a loaded 2-core machine. --timing-only never computes a reference.
 Results go to docs/radiosity_bench.json (one key per part, merged into what is there).
 """
 from __future__ import annotations

@@ -74,3 +74,27 @@ def test_radiance_calibration_on_a_square(tmp_path):
     e, _, _ = office_radiance.radiance_scene_grid(toml, ["-ab", "0", "-ds", "0.2", "-dj", "0", "-dt", "0",
                                                          "-dc", "1"], lamp="light", nproc=1)
     assert e[0] == pytest.approx(900.0 * SQUARE_F, rel=0.01)
+
+
+def test_timing_only_plumbing(tmp_path, monkeypatch):
+    """--timing-only end to end with the solver and Radiance replaced by the cached reference:
+    every part runs, errors are 0 against the reference itself, the JSON gets its three keys."""
+    fine = bench.read_json(bench.CACHE)["fine"]
+
+    def fake_run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, workers=2, indirect=True):
+        return dict(fine, settings=dict(room=room, desk=desk, exchange=exchange, method=method,
+                                        resolution=resolution, tolerance=tolerance), shooting=int(1000 / room))
+
+    def fake_radiance(params, nproc=2):
+        e = fine["e_direct"] if " -ab 0 " in f" {params} " else fine["e"]
+        return dict(params=params, e=e, seconds=1.0, load_before=0.0, load_after=0.0, grid_mean=float(np.mean(e)))
+
+    monkeypatch.setattr(bench, "run", fake_run)
+    monkeypatch.setattr(bench, "radiance_run", fake_radiance)
+    monkeypatch.setattr(bench, "patch_size_for", lambda n: 1000.0 / n)
+    out = tmp_path / "bench.json"
+    bench.main(["--timing-only", "--json", str(out), "--sizes", "1000,4000"])
+    doc = bench.read_json(out)
+    assert set(doc) == {"accuracy_quiet", "radiance_quiet", "scaling_quiet"}
+    assert all(r["rms"] == 0 for r in doc["accuracy_quiet"] + doc["radiance_quiet"])
+    assert doc["scaling_quiet"][1]["growth_per_doubling"]["time"] == 1.0
