@@ -52,7 +52,8 @@ REF_COARSE = dict(room=0.3, desk=0.2, exchange=128, method="focused", resolution
 # the accuracy ladder, cheap to fine (room patch m, desk patch m, exchange hemicube, direct method)
 LADDER = [dict(room=0.6, desk=0.3, exchange=32), dict(room=0.4, desk=0.25, exchange=64),  # = office.toml
           dict(room=0.3, desk=0.2, exchange=64), dict(room=0.4, desk=0.25, exchange=128),
-          REF_COARSE]  # the last one from the reference cache unless --timing-only
+          REF_COARSE, dict(room=0.4, desk=0.25, exchange=256)]  # cached runs reused unless --timing-only
+QUIET_LADDER = LADDER[:4]  # --timing-only: the ladder without the two slow runs (coarse, 256)
 # Radiance: the lamps as `light` (every triangle a source) or `glow` (found by ambient rays only)
 RADIANCE_DIRECT = "light -ab 0 -ds 0.2 -dj 0 -dt 0 -dc 1"
 RADIANCE_TOTAL = "light -ab 6 -ad 256 -as 128 -aa 0.2 -ar 16 -lw 1e-3 -dt 0.05 -dc 0.5 -ds 0.2"
@@ -254,8 +255,13 @@ def part_accuracy(a, ladder=LADDER):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for s in ladder:
+        full = dict(dict(method="auto", resolution=0, tolerance=1e-3), **s)
+        hit = [v for v in cache.values() if isinstance(v, dict) and v.get("settings", {}).get("exchange") is not None
+               and all(v["settings"].get(k) == full[k] for k in full)]
         if s == REF_COARSE and not a.timing_only:
             r = reference(a, ("coarse",))["coarse"]
+        elif hit and not a.timing_only:
+            r = hit[0]
         else:
             r = run(workers=a.workers, **s)
         rms, mx, mean = errors(r["e"], fine)
@@ -357,9 +363,9 @@ def main(argv=None):
         write_json(OUT_JSON, "radiance", part_radiance(a))
     if a.scaling:
         write_json(OUT_JSON, "scaling", part_scaling(a))
-    if a.timing_only:  # the coarse reference (last rung) is left out: its time is not a target
+    if a.timing_only:  # the coarse reference and the 256 run are left out (slow; not targets)
         a.rerun_radiance = True
-        write_json(OUT_JSON, "accuracy_quiet", part_accuracy(a, LADDER[:-1]))
+        write_json(OUT_JSON, "accuracy_quiet", part_accuracy(a, QUIET_LADDER))
         write_json(OUT_JSON, "radiance_quiet", part_radiance(a, RADIANCE_QUIET))
         write_json(OUT_JSON, "scaling_quiet", part_scaling(a))
 
