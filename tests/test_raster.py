@@ -77,3 +77,16 @@ def test_turned_focused_grid_on_a_lying_stick():
     got = _ff(lamp, p, n, 48).form_factor
     err = np.sqrt(np.mean((got / ref - 1) ** 2))
     assert err < 0.005, err
+
+
+def test_pairs_all_clipped_at_the_near_plane():
+    """Every candidate triangle lies nearer than the near plane: no pair is left to sort (the
+    office's direct stage met this: a receiver whose only candidates were clipped). Reference: no
+    pixel covered, zero weights, no exception."""
+    from solver.formfactors.raster import Views, rasterize
+    v = Views(origin=np.zeros((1, 3)), basis=np.eye(3)[None], x0=np.array([-1.0]), y0=np.array([-1.0]),
+              dx=np.array([0.25]), dy=np.array([0.25]), nx=np.array([8]), ny=np.array([8]))
+    qv = np.array([[[-0.5, -0.5, 1e-3], [0.5, -0.5, 1e-3], [0.0, 0.5, 1e-3]]])  # w = 1e-3 < near 1e-2
+    stats = rasterize(v, qv, np.array([[0, 1, 2]]), np.array([0]), np.array([0]),
+                      lambda view, ix, iy: np.ones(len(ix)), 1e-2)
+    assert stats.win_weight.sum() == 0 and stats.in_count.sum() == 0

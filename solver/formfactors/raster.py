@@ -278,7 +278,7 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     cls = _box_class(bw, bh)
     ngroups = int(group_of_view[-1]) + 1
     key = cls if ngroups == 1 else group_of_view[pv] * (DEAD + 1) + cls
-    order = np.argsort(key.astype(np.int16) if key.max() < 32767 else key, kind="stable")
+    order = np.argsort(key.astype(np.int16) if key.size == 0 or key.max() < 32767 else key, kind="stable")
     nlive = int(np.count_nonzero(cls < DEAD))
     order = order[:nlive] if ngroups == 1 else order[np.nonzero(cls[order] < DEAD)[0]]
     if nlive == 0:
