@@ -12,6 +12,7 @@ distance (near field against the file on spheres of test points) is computed unl
 from __future__ import annotations
 
 import datetime
+import os
 import time
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from ..formats.meshio import UNITS
 from ..solves.photometry import (PHOTOMETRY_METHODS, SYMMETRIES, check_steps, compute_photometry,
                                  downward_flux, photometric_distance)
 from .common import (Console, Progress, check_outputs, decisions_text, json_writer, load_emitter,
-                     load_mesh, positive_float, resolution_arg, tolerance_arg, write_outputs)
+                     load_mesh, positive_float, resolution_arg, tolerance_arg, workers_arg, write_outputs)
 
 NAME = "photometry"
 
@@ -34,13 +35,19 @@ def add_parser(sub):
     p = sub.add_parser("photometry", help="far-field intensity table (IES, EULUMDAT) of a lamp",
                        description="Type C intensity distribution of an emitter (with occluders) from "
                                    "orthographic z-buffered views; IES LM-63-2019 and EULUMDAT files.")
-    p.add_argument("--emitter", required=True, metavar="LAMP.obj", help="emitting mesh (.obj, .ply, .stl or .3ds)")
-    flux = p.add_mutually_exclusive_group(required=True)
+    p.add_argument("--emitter", metavar="LAMP.obj", help="emitting mesh (.obj, .ply, .stl or .3ds)")
+    p.add_argument("--scene", metavar="SCENE.toml",
+                   help="instead of --emitter: a scene file (as the scene command's), solved with its "
+                        "reflectances; the luminaire is every object, lamps at their exitance and "
+                        "the other surfaces at their radiosity")
+    p.add_argument("--workers", type=workers_arg, default=os.cpu_count() or 1, metavar="N",
+                   help="processes for the scene solve of --scene (default: all cores)")
+    flux = p.add_mutually_exclusive_group()
     flux.add_argument("--flux-lm", type=positive_float, metavar="F", help="lamp flux in lumens (table in cd)")
     flux.add_argument("--flux-w", type=positive_float, metavar="F", help="lamp flux in watts (table in W/sr)")
     p.add_argument("--occluder", action="append", default=[], metavar="MESH.obj",
                    help="an opaque mesh around the lamp: housing, reflector (repeatable)")
-    p.add_argument("--unit", choices=tuple(UNITS), default="m", help="length unit of the meshes (default m)")
+    p.add_argument("--unit", choices=tuple(UNITS), default=None, help="length unit of the meshes (default m)")
     p.add_argument("--flip-normals", action="store_true", help="reverse the emitter's triangle winding")
     p.add_argument("--c-step", type=positive_float, default=5.0, metavar="DEG",
                    help="C angle step, must divide 360 (default 5)")
@@ -72,8 +79,65 @@ def _check_matplotlib():
         raise SolverError("--png needs the matplotlib package (pip install matplotlib)") from None
 
 
+def _check_sources(args):
+    """--emitter with its flux, or --scene alone (its file gives meshes, unit and fluxes)."""
+    if args.scene is not None:
+        given = [o for o, v in (("--emitter", args.emitter), ("--flux-lm", args.flux_lm), ("--flux-w", args.flux_w),
+                                ("--unit", args.unit), ("--flip-normals", args.flip_normals or None),
+                                ("--occluder", args.occluder or None)) if v is not None]
+        if given:
+            raise SolverError(f"--scene takes the meshes, unit and fluxes from its file: drop {', '.join(given)}")
+        return
+    if args.emitter is None:
+        raise SolverError("give --emitter LAMP.obj (with --flux-lm or --flux-w) or --scene SCENE.toml")
+    if args.flux_lm is None and args.flux_w is None:
+        raise SolverError("--emitter needs --flux-lm F or --flux-w F")
+    args.unit = args.unit or "m"
+
+
+def _source_names(args) -> list:
+    if args.scene is not None:
+        return [Path(args.scene).name]
+    return [Path(args.emitter).name] + [Path(o).name for o in args.occluder]
+
+
+def _read_scene(args, console):
+    from ..formats.scenefile import read_scene_file
+    from ..solves.radiosity import check_settings
+    scene, settings, info = read_scene_file(args.scene, console)
+    if settings.accuracy is None:
+        settings.accuracy = DEFAULT_TOLERANCE
+    check_settings(settings)
+    if not scene.by_role("emitter"):
+        raise SolverError(f"{args.scene}: the scene has no emitter")
+    return scene, settings, [args.scene, *info["meshes"].values()]
+
+
+def _solve_scene(args, console, scene, settings):
+    """(scene result, luminaire photometry) of --scene."""
+    from ..solves.photometry import scene_photometry
+    from ..solves.radiosity import solve_scene
+    console.info(f"scene {args.scene}: {len(scene.objects)} objects, {args.workers} worker(s)")
+    progress = Progress("scene", args.quiet)
+    try:
+        sres = solve_scene(scene, settings, progress=lambda stage, done, total: progress(done, total),
+                           workers=args.workers)
+    finally:
+        progress.finish()
+    console.info(f"scene: escaped {sres.escaped_flux:.5g} {scene.flux_unit} of {sres.emitted_flux:.5g}, "
+                 f"light output ratio {sres.light_output_ratio:.4f} ({sres.iterations} iterations)")
+    progress = Progress("photometry", args.quiet)
+    try:
+        result = scene_photometry(scene, sres, c_step_deg=args.c_step, gamma_step_deg=args.gamma_step,
+                                  resolution=args.resolution, symmetry=args.symmetry, progress=progress,
+                                  method=args.method, tolerance=args.tolerance)
+    finally:
+        progress.finish()
+    return sres, result
+
+
 def _keywords(args, result, flux, unit_flux) -> dict:
-    names = [Path(args.emitter).name] + [Path(o).name for o in args.occluder]
+    names = _source_names(args)
     cx, cy, cz = result.photometric_centre
     other = ["Type C in the mesh coordinates: gamma 0 = -z (nadir), gamma 180 = +z, C0 = +x,",
              "C90 = +y (counterclockwise seen from above); length = x, width = y, height = z.",
@@ -84,7 +148,7 @@ def _keywords(args, result, flux, unit_flux) -> dict:
         other.append("values are radiant intensity in W/sr (the emitter's flux was given in watts).")
     return {"TEST": f"hemilux photometry of {names[0]}", "TESTLAB": "hemilux computation, no laboratory",
             "ISSUEDATE": datetime.date.today().isoformat(), "MANUFAC": "hemilux (computed)",
-            "LUMCAT": Path(args.emitter).stem, "LUMINAIRE": " + ".join(names),
+            "LUMCAT": Path(names[0]).stem, "LUMINAIRE": " + ".join(names),
             "LAMP": f"computed emitter, {flux:.6g} {unit_flux} emitted",
             "FILEGENINFO": f"computer simulation by hemilux: {result.method}"
                            + (f" {result.resolution} px" if result.resolution else "")
@@ -127,26 +191,38 @@ def run(args, console: Console) -> int:
         if Path(args.png).suffix.lower() != ".png":
             raise SolverError(f"--png {args.png}: the file name must end in .png")
         _check_matplotlib()
-    inputs = [args.emitter, *args.occluder]
-    check_outputs({"--ies": args.ies, "--ldt": args.ldt, "--png": args.png, "--json": args.json}, inputs)
-    emitter = load_emitter(args.emitter, args.unit, args.flip_normals, console)
-    occluders = tuple(load_mesh(p, args.unit, "occluder", console) for p in args.occluder)
-    flux = args.flux_lm if args.flux_lm is not None else args.flux_w
-    unit_flux = "lm" if args.flux_lm is not None else "W"
-    console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles, {len(occluders)} occluder(s)")
-    t0 = time.perf_counter()
-    progress = Progress("photometry", args.quiet)
-    try:
-        result = compute_photometry(emitter, flux_lm=args.flux_lm, flux_w=args.flux_w, occluders=occluders,
-                                    c_step_deg=args.c_step, gamma_step_deg=args.gamma_step,
-                                    resolution=args.resolution, symmetry=args.symmetry, progress=progress,
-                                    method=args.method, tolerance=args.tolerance)
-    finally:
-        progress.finish()
+    _check_sources(args)
+    outputs = {"--ies": args.ies, "--ldt": args.ldt, "--png": args.png, "--json": args.json}
+    sres = None
+    if args.scene is not None:
+        scene, settings, inputs = _read_scene(args, console)
+        check_outputs(outputs, inputs)
+        t0 = time.perf_counter()
+        sres, result = _solve_scene(args, console, scene, settings)
+        flux, unit_flux = result.flux_emitted, scene.flux_unit
+    else:
+        check_outputs(outputs, [args.emitter, *args.occluder])
+        emitter = load_emitter(args.emitter, args.unit, args.flip_normals, console)
+        occluders = tuple(load_mesh(p, args.unit, "occluder", console) for p in args.occluder)
+        flux = args.flux_lm if args.flux_lm is not None else args.flux_w
+        unit_flux = "lm" if args.flux_lm is not None else "W"
+        console.info(f"emitter {args.emitter}: {len(emitter.triangles)} triangles, {len(occluders)} occluder(s)")
+        t0 = time.perf_counter()
+        progress = Progress("photometry", args.quiet)
+        try:
+            result = compute_photometry(emitter, flux_lm=args.flux_lm, flux_w=args.flux_w, occluders=occluders,
+                                        c_step_deg=args.c_step, gamma_step_deg=args.gamma_step,
+                                        resolution=args.resolution, symmetry=args.symmetry, progress=progress,
+                                        method=args.method, tolerance=args.tolerance)
+        finally:
+            progress.finish()
     console.info(f"table: {result.method}" + (f" {result.resolution} px" if result.resolution else "")
                  + f", {result.seconds:.1f} s ({decisions_text(result.decisions)})")
     dist = None
-    if not args.no_distance:
+    if sres is not None and not args.no_distance:
+        console.info("photometric distance: not computed for a scene (the near field of its reflecting "
+                     "surfaces is the scene command's)")
+    elif not args.no_distance:
         progress = Progress("photometric distance", args.quiet)
         try:
             dist = photometric_distance(emitter, result, flux_lm=args.flux_lm, flux_w=args.flux_w,
@@ -155,6 +231,11 @@ def run(args, console: Console) -> int:
             progress.finish()
         result.photometric_distance_m = dist.photometric_distance_m
     seconds = time.perf_counter() - t0
+    name = Path(_source_names(args)[0])
+    lor = result.efficiency  # a bare lamp: its escape efficiency
+    if sres is not None:  # a luminaire: flux out over the bare lamps' output (the scene's own definition)
+        bare = sres.escaped_flux / sres.light_output_ratio if sres.light_output_ratio > 0 else 0.0
+        lor = result.flux_out / bare if bare > 0 else 0.0
     dff = downward_flux(result) / result.flux_out if result.flux_out > 0 else 0.0
     lumens = flux if args.relative else -1.0
     watts = args.flux_w if args.flux_w is not None else 0.0
@@ -165,12 +246,12 @@ def run(args, console: Console) -> int:
     if args.ldt:
         files[args.ldt] = text_writer_crlf(ldt_text(
             result.c_angles_deg, result.gamma_angles_deg, result.intensity_cd, result.symmetry,
-            lamp_flux_lm=flux, lorl_pct=100.0 * result.efficiency, dff_pct=100.0 * dff, size_m=result.size_m,
-            company="hemilux (computed)", report=f"hemilux photometry of {Path(args.emitter).name}",
-            name=Path(args.emitter).stem, file_name=Path(args.ldt).name[:8],
+            lamp_flux_lm=flux, lorl_pct=100.0 * lor, dff_pct=100.0 * dff, size_m=result.size_m,
+            company="hemilux (computed)", report=f"hemilux photometry of {name.name}",
+            name=name.stem, file_name=Path(args.ldt).name[:8],
             date=datetime.date.today().isoformat(), lamp_watts=watts))
     if args.png:
-        files[args.png] = _plot_writer(result, flux, unit_flux, Path(args.emitter).name)
+        files[args.png] = _plot_writer(result, flux, unit_flux, name.name)
     doc = {"command": "photometry", "unit": result.unit, "flux_unit": unit_flux,
            "flux_emitted": result.flux_emitted, "flux_out": result.flux_out, "efficiency": result.efficiency,
            "downward_flux_fraction": dff, "max_intensity_cd": result.max_intensity_cd,
@@ -182,12 +263,16 @@ def run(args, console: Console) -> int:
            "decisions": result.decisions, "error_estimate": result.error_estimate,
            "seconds": seconds, "table_seconds": result.seconds,
            "convention": "Type C: gamma 0 = -z (nadir), gamma 180 = +z, C0 = +x, C90 = +y",
-           "photometry": "relative" if args.relative else "absolute"}
+           "photometry": "relative" if args.relative else "absolute", "light_output_ratio": lor}
+    if sres is not None:
+        doc["scene"] = {"escaped_flux": sres.escaped_flux, "light_output_ratio": sres.light_output_ratio,
+                        "balance_error": sres.balance_error, "balance_standard_error": sres.balance_standard_error,
+                        "iterations": sres.iterations, "patches": sres.patches}
     if dist is not None:
         doc["distance"] = {"error": dist.error, "radii_m": dist.distances_m, "max_error": dist.max_error,
                            "rms_error": dist.rms_error, "near_method": dist.near_method,
                            "near_resolution": dist.near_resolution, "seconds": dist.seconds}
-    doc["inputs"] = {"emitter": str(args.emitter), "occluders": [str(o) for o in args.occluder],
+    doc["inputs"] = {"scene": args.scene, "emitter": args.emitter, "occluders": [str(o) for o in args.occluder],
                      "unit": args.unit, "flux_lm": args.flux_lm, "flux_w": args.flux_w,
                      "flip_normals": args.flip_normals, "requested_symmetry": args.symmetry,
                      "requested_method": args.method, "requested_resolution": args.resolution,
@@ -198,6 +283,9 @@ def run(args, console: Console) -> int:
     u = result.unit
     print(f"flux out {result.flux_out:.5g} {unit_flux} of {result.flux_emitted:.5g} emitted: "
           f"efficiency {result.efficiency:.4f}")
+    if sres is not None:
+        print(f"light output ratio {lor:.4f} (the scene's exchange: {sres.light_output_ratio:.4f}, escaped "
+              f"{sres.escaped_flux:.5g} {unit_flux})")
     c, g = result.max_direction_deg
     beam = "n/a" if result.beam_angle_deg is None else f"{result.beam_angle_deg:.1f} deg"
     print(f"max intensity {result.max_intensity_cd:.5g} {u} at C {c:g}, gamma {g:g}; beam angle {beam}; "

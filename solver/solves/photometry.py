@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import Cancelled, SolverError
 from ..formfactors.ortho import visible_radiance_area
-from ..mesh import Mesh, orientation
+from ..mesh import Mesh, orientation, triangle_geometry
 from .direct import RESOLUTION_RANGE, _exitance, build_context
 
 SYMMETRIES = ("auto", "none", "quadrant", "bilateral", "rotational")
@@ -554,3 +554,54 @@ def irradiance_with_far_field(emitter: Mesh, points, normals, *, flux_lm=None, f
     res.decisions["far_field_receivers"] = int(far.sum())
     res.seconds = time.perf_counter() - t0
     return res
+
+
+# ---------------------------------------------------------------------------------------------
+# a luminaire from a solved scene: the lamps' own light plus what every surface reflects
+
+def scene_emission(scene, result) -> tuple[Mesh, np.ndarray, float]:
+    """(mesh, exitance per triangle, lamps' flux) of a solved scene seen from outside: every
+    emitter's own triangles at its exitance (flux / area), plus every exchange patch at its
+    front-side radiosity (result.patch_radiosity; a reflecting lamp's patches carry their reflected
+    light on top of the lamp's own). Lambertian surfaces: the luminaire's intensity is the sum of
+    L x projected visible area over all of it (Ashdown 1993, near-field photometry), its back
+    faces hiding without emitting. Units: lm/m2 (table in cd) or W/m2, as the scene's emitters."""
+    pr = result.patch_radiosity
+    corners, obj, bvals = pr["corners"], pr["object"], pr["radiosity"]
+    parts, values, lamp_flux = [], [], 0.0
+    for k, o in enumerate(scene.objects):
+        if o.role != "emitter":
+            continue
+        area = triangle_geometry(o.mesh.corners)[2]
+        flux = (o.exitance_w_m2 * float(area.sum()) if o.exitance_w_m2 is not None
+                else o.flux_lm if o.flux_lm is not None else o.flux_w)
+        lamp_flux += float(flux)
+        own = float(flux) / float(area.sum())
+        sel = obj == k
+        if sel.any():  # the lamp's patches are in the exchange: own exitance + what it reflects
+            parts.append(corners[sel])
+            values.append(own + bvals[sel])
+        else:
+            parts.append(o.mesh.corners)
+            values.append(np.full(len(o.mesh.triangles), own))
+    others = ~np.isin(obj, [k for k, o in enumerate(scene.objects) if o.role == "emitter"])
+    parts.append(corners[others])
+    values.append(bvals[others])
+    c = np.concatenate(parts)
+    mesh = Mesh(vertices=c.reshape(-1, 3), triangles=np.arange(3 * len(c)).reshape(-1, 3), name="luminaire")
+    return mesh, np.concatenate(values), lamp_flux
+
+
+def scene_photometry(scene, result, **kw) -> PhotometryResult:
+    """compute_photometry of a solved scene's luminaire (scene_emission): flux_emitted is the lamps'
+    flux, efficiency = flux_out / flux_emitted; for a lamp in a reflector with nothing around it
+    flux_out is the scene's escaped flux computed a second, independent way (orthographic views
+    instead of the exchange's hemicubes and the lamp side's samples)."""
+    mesh, exitance, lamp_flux = scene_emission(scene, result)
+    r = compute_photometry(mesh, patch_exitance=exitance, **kw)
+    r.unit = "cd" if scene.flux_unit == "lm" else "W/sr"
+    r.flux_emitted = lamp_flux
+    r.efficiency = r.flux_out / lamp_flux
+    r.decisions["scene"] = (f"{len(mesh.triangles)} triangles: the lamps' own and every exchange patch "
+                            "at its radiosity (front sides; back faces hide)")
+    return r

@@ -114,6 +114,9 @@ class SceneResult:
     seconds: float = 0.0
     patches: int = 0
     error_estimate: dict = field(default_factory=dict)  # {rms, max, how, per_emitter, ...}: combine_estimates
+    # every exchange patch: corners (N, 3, 3) m, object (N,) index into scene.objects, radiosity
+    # (N,) of its front side, lm/m2 or W/m2 (reflected light only; a lamp's own exitance is not in it)
+    patch_radiosity: dict = field(default_factory=dict)
 
 
 def check_settings(s: SolveSettings) -> SolveSettings:
@@ -293,6 +296,29 @@ def _direct_settings(o, occluders, points, normals, settings):
         ctx, points, normals, len(occluders), settings.method, settings.resolution, None, settings.accuracy)
     kw = dict(_flux_kwargs(o), method=method, resolution=res, near_resolution=near_res, error_estimate=est)
     return kw, est, dict(chosen)
+
+
+def _far_field_plan(o, occluders, points, normals, kw, settings, workers):
+    """auto's far-field decision for one lamp over all points at once (solves/farfield.py: the
+    lamp's intensity table for far receivers that nothing else can shade, when it pays and stays
+    within the accuracy); yields ("far field", done, total) while the table renders; returns the
+    FarPlan (the points it serves, their values)."""
+    from .farfield import plan_steps
+    flux = {k: v for k, v in _flux_kwargs(o).items() if k in ("flux_lm", "flux_w")}
+    if not flux:  # an exitance-given lamp: no flux to scale a table with
+        n = len(points)
+        from .farfield import FarPlan
+        return FarPlan(np.zeros(n, bool), np.zeros(n, bool), np.full(n, np.nan),
+                       {"far_field": "not used: the lamp is given by its exitance", "far_field_receivers": 0})
+    gen = plan_steps(o.mesh, points, normals, **flux, occluders=tuple(occluders), method=kw["method"],
+                     resolution=kw["resolution"], near_resolution=kw.get("near_resolution"),
+                     tolerance=settings.accuracy, workers=workers)
+    try:
+        while True:
+            done, total = next(gen)
+            yield "far field", done, total
+    except StopIteration as stop:
+        return stop.value
 
 
 def _direct_jobs(o, occluders, points, normals, kw, workers):
@@ -597,14 +623,31 @@ def _scene_steps(scene, settings, workers, runner):
         rel = np.concatenate([o.mesh.vertices, all_pts])
         blockers = [k for k in range(n_obj) if k != e and can_block(objs[k].mesh, rel, 0.5 * d_off)]
         kw, est, d_dec = _direct_settings(o, [objs[k].mesh for k in blockers], all_pts, all_nrm, settings)
-        est_direct[o.name] = est
-        jobs, groups = _direct_jobs(o, [objs[k] for k in blockers], all_pts, all_nrm, kw, workers)
-        meth = set()
         e_own = np.zeros(len(all_pts))
+        near_idx = np.arange(len(all_pts))
+        planned = False
+        if settings.method == "auto" and settings.resolution is None and len(all_pts):
+            plan = yield from _far_field_plan(o, [objs[k].mesh for k in blockers], all_pts, all_nrm, kw,
+                                              settings, workers)
+            served = plan.far | plan.sampled
+            e_own[served] = plan.values[served]
+            near_idx = np.nonzero(~served)[0]
+            d_dec.update(plan.decisions)
+            from .farfield import combine_estimates as near_and_far
+            est = near_and_far(est, len(near_idx), plan.estimate, int(plan.far.sum()))
+            done += int(served.sum())
+            planned = True
+        est_direct[o.name] = est
+        jobs, groups = _direct_jobs(o, [objs[k] for k in blockers], all_pts[near_idx], all_nrm[near_idx], kw,
+                                    workers)
+        groups = [near_idx[g] for g in groups]
+        meth = set()
         for i, (irr, dd, m, res) in runner.run(direct_job, jobs):
             e_own[groups[i]] = irr
             meth.add((m, res))
             for key, v in dd.items():
+                if planned and key.startswith("far_field"):
+                    continue  # the blocks run the near receivers only: the plan above decided
                 counted = key.endswith("_receivers") and isinstance(v, int)  # counts over blocks
                 d_dec[key] = d_dec.get(key, 0) + v if counted else v
             done += len(irr)
@@ -874,7 +917,8 @@ def _scene_steps(scene, settings, workers, runner):
         balance_error=balance_error, balance_standard_error=float(np.sqrt(var)), iterations=iterations,
         converged=bool(converged or not indirect), light_output_ratio=escaped / bare if bare > 0 else 0.0,
         escaped_over_emitted=escaped / total_emitted, decisions=dec, seconds=time.perf_counter() - t0,
-        patches=n_ex, error_estimate=combine_estimates(est_direct, share_direct, receivers + grids, residual,
+        patches=n_ex, patch_radiosity={"corners": pat.corners, "object": pat.obj, "radiosity": bvals},
+        error_estimate=combine_estimates(est_direct, share_direct, receivers + grids, residual,
                                         total_emitted))
 
 
