@@ -190,3 +190,22 @@ def test_cli_reports_and_switches_off(tmp_path, lamp):
     assert json.loads((tmp_path / "b.json").read_text())["decisions"]["far_field"] == "not used: off (--no-far-field)"
     r = _cli(*base, "--no-far-field", "--far-field", "0.01", "--out", tmp_path / "c.csv")
     assert r.returncode == 2 and "not allowed with" in r.stderr and not (tmp_path / "c.csv").exists()
+
+
+def test_scene_direct_stage_uses_it(lamp, served):
+    """The scene command's direct stage decides once per lamp over all points (radiosity.
+    _far_field_plan): the same grid as a scene's measurement grid is served by the table, within the
+    tolerance of the z-buffer reference (as above), and the decision is in the lamp's decisions."""
+    from solver.scene import Grid, Scene, SceneObject, SolveSettings
+    from solver.solves.radiosity import solve_scene
+    pts, nrm, _ = served
+    sc = Scene(objects=[SceneObject("Lamp", lamp, "emitter", flux_lm=FLUX)], grids=[Grid("G", pts, nrm)])
+    r = solve_scene(sc, SolveSettings(indirect=False, accuracy=TOL))
+    d = r.decisions["emitters"]["Lamp"]
+    assert d["far_field"].startswith("table look-up"), d["far_field"]
+    assert d["far_field_receivers"] >= 0.8 * len(pts)
+    sub = np.arange(0, len(pts), 18)
+    ref = compute_irradiance(lamp, pts[sub], nrm[sub], flux_lm=FLUX, method="focused", resolution=192).irradiance
+    rel = r.grids[0].e_direct[sub] / ref - 1
+    assert np.sqrt(np.mean(rel ** 2)) <= 0.0053
+    assert "far field" in d["error_estimate"]["method"]
