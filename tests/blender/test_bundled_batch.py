@@ -3,7 +3,7 @@
 (it builds the zip from this checkout, installs it in a temporary user folder and computes).
 
 Two independent checks:
-* The README's published figures (section "Two commands": min 67.82, mean 122.8, max 155 lux,
+* The README's published figures (section "Two commands": min 67.74, mean 122.8, max 155.6 lux,
   U0 0.552, 1152 patches, escape efficiency 0.5983). The README prints 4 significant digits
   (U0 and the escape efficiency: 3 and 4 decimals), so each value must round to the printed one:
   the tolerance is half a unit of the last printed digit. A change of the scene, the solver or the
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENE = ROOT / "blend_scenes" / "spiral_desk.blend"
 FILES = ("Desk.csv", "Desk.exr", "Desk.png")
 # (value in the README, half a unit of its last printed digit)
-README = {"min": (67.82, 0.005), "mean": (122.8, 0.05), "max": (155.0, 0.5), "u0": (0.552, 0.0005)}
+README = {"min": (67.74, 0.005), "mean": (122.8, 0.05), "max": (155.6, 0.05), "u0": (0.552, 0.0005)}
 README_ESCAPE = (0.5983, 0.00005)
 
 
@@ -59,7 +59,7 @@ def test_the_readme_figures(batch):
     assert abs(summary["escape_fraction"] - README_ESCAPE[0]) <= README_ESCAPE[1]
     # the printed table is the one the README shows
     row = next(line for line in stdout.splitlines() if line.startswith("Desk "))
-    assert row.split() == ["Desk", "1152", "67.82", "122.8", "155", "0.552"]
+    assert row.split() == ["Desk", "1152", "67.74", "122.8", "155.6", "0.552"]
 
 
 def test_equal_to_the_other_blender_version(batch):
