@@ -26,7 +26,6 @@ import bpy
 import numpy as np
 
 from .. import solver
-from ..solver.solves.accuracy import DEFAULT_TOLERANCE
 from ..solver.solves.escape import escape_steps
 from ..solver.solves.farfield import far_field_steps
 from ..solver.formats.lightmap import bake_lightmap, coverage

@@ -65,7 +65,7 @@ from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geom
 from ..scene import Scene, SolveSettings, validate_scene
 from ..stats import summary
 from .accuracy import TOLERANCE_RANGE
-from .direct import METHODS, RESOLUTION_RANGE, SceneContext, build_context, compute_irradiance, resolve_accuracy
+from .direct import METHODS, RESOLUTION_RANGE, SceneContext, build_context, resolve_accuracy
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
 LAMP_RESOLUTION = 64  # lamp-side hemicubes (self, objects, escaped); docs/radiosity.md: F_self at 64 vs 128
