@@ -88,6 +88,7 @@ def radiance_scene_grid(toml_path, params, lamp="light", nproc=2, scale=None, ke
     """Illuminance (lux) at the scene's first grid by `rtrace -h -I -n nproc params`; returns
     (E (R,), seconds of oconv + rtrace, info)."""
     import pyradiance as pr
+    from peers import rtrace_irradiance  # bench/peers.py (this file's folder is on sys.path)
     objs, P, N = read_scene(toml_path)
     scale = auto_scale(objs) if scale is None else float(scale)
     work = keep_dir or tempfile.mkdtemp(prefix="hemilux_office_rad_")
@@ -97,16 +98,11 @@ def radiance_scene_grid(toml_path, params, lamp="light", nproc=2, scale=None, ke
         t0 = time.perf_counter()
         octree = os.path.join(work, "scene.oct")
         Path(octree).write_bytes(pr.oconv(rad, warning=False))
-        rays = "\n".join(" ".join(f"{x:.12g}" for x in row)
-                         for row in np.hstack([P * scale, N])).encode() + b"\n"
-        outb = pr.rtrace(rays, octree, header=False, irradiance=True, nproc=int(nproc), params=list(params))
+        vals = rtrace_irradiance(octree, P * scale, N, nproc, params, digits=12)
         secs = time.perf_counter() - t0
     finally:
         if keep_dir is None:
             shutil.rmtree(work, ignore_errors=True)
-    vals = np.array(outb.split(), dtype=np.float64).reshape(-1, 3)
-    if len(vals) != len(P):
-        raise RuntimeError(f"rtrace returned {len(vals)} values for {len(P)} points")
     e = LUMINOUS_EFFICACY * (vals @ GREY)
     return e, secs, dict(lamp=lamp, params=list(params), nproc=int(nproc), scale=scale,
                          rgb_spread=float(np.max(np.ptp(vals, axis=1))))

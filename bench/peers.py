@@ -508,6 +508,17 @@ def cycles_form_factor(emitter_vertices, emitter_triangles, points, normals, *, 
 # Radiance
 # --------------------------------------------------------------------------------------------
 
+def rtrace_irradiance(octree, P, N, nproc, params, digits=17) -> np.ndarray:
+    """`rtrace -h -I -n nproc params` on points P with normals N: (R, 3) RGB irradiance."""
+    import pyradiance as pr
+    rays = "\n".join(" ".join(f"{x:.{digits}g}" for x in row) for row in np.hstack([P, N])).encode() + b"\n"
+    outb = pr.rtrace(rays, octree, header=False, irradiance=True, nproc=int(nproc), params=list(params))
+    vals = np.array(outb.split(), dtype=np.float64).reshape(-1, 3)
+    if len(vals) != len(P):
+        raise RuntimeError(f"rtrace returned {len(vals)} values for {len(P)} points")
+    return vals
+
+
 def _radiance_scene(V, T, route, glow_radius=0.0):
     r = 1.0 / np.pi
     if route == "light":
@@ -598,17 +609,11 @@ def radiance_form_factor(emitter_vertices, emitter_triangles, points, normals, *
             params = ["-ab", str(ab_), "-ad", str(int(ad)), "-as", str(int(as_)),
                       "-aa", f"{aa:g}", "-lw", f"{lw_:g}"]
         params += list(extra)
-        rays = "\n".join(" ".join(f"{x:.17g}" for x in row)
-                         for row in np.hstack([P, N])).encode() + b"\n"
-        outb = pr.rtrace(rays, octree, header=False, irradiance=True, nproc=int(nproc),
-                         params=params)
+        vals = rtrace_irradiance(octree, P, N, nproc, params)
         t3 = time.perf_counter()
     finally:
         if keep_dir is None:
             shutil.rmtree(work, ignore_errors=True)
-    vals = np.array(outb.split(), dtype=np.float64).reshape(-1, 3)
-    if len(vals) != len(P):
-        raise RuntimeError(f"rtrace returned {len(vals)} values for {len(P)} points")
     ff = vals @ np.array([0.265, 0.670, 0.065])                 # grey: equal to any channel
     info = dict(peer="radiance", route=route, subdivide=int(subdivide), sources=int(len(Ts)),
                 scale=scale,
