@@ -566,17 +566,16 @@ def scene_emission(scene, result) -> tuple[Mesh, np.ndarray, float]:
     light on top of the lamp's own). Lambertian surfaces: the luminaire's intensity is the sum of
     L x projected visible area over all of it (Ashdown 1993, near-field photometry), its back
     faces hiding without emitting. Units: lm/m2 (table in cd) or W/m2, as the scene's emitters."""
+    from .radiosity import emitted_flux
     pr = result.patch_radiosity
     corners, obj, bvals = pr["corners"], pr["object"], pr["radiosity"]
     parts, values, lamp_flux = [], [], 0.0
     for k, o in enumerate(scene.objects):
         if o.role != "emitter":
             continue
-        area = triangle_geometry(o.mesh.corners)[2]
-        flux = (o.exitance_w_m2 * float(area.sum()) if o.exitance_w_m2 is not None
-                else o.flux_lm if o.flux_lm is not None else o.flux_w)
-        lamp_flux += float(flux)
-        own = float(flux) / float(area.sum())
+        flux = emitted_flux(o)
+        lamp_flux += flux
+        own = flux / float(triangle_geometry(o.mesh.corners)[2].sum())
         sel = obj == k
         if sel.any():  # the lamp's patches are in the exchange: own exitance + what it reflects
             parts.append(corners[sel])

@@ -303,13 +303,10 @@ def _far_field_plan(o, occluders, points, normals, kw, settings, workers):
     lamp's intensity table for far receivers that nothing else can shade, when it pays and stays
     within the accuracy); yields ("far field", done, total) while the table renders; returns the
     FarPlan (the points it serves, their values)."""
-    from .farfield import plan_steps
+    from .farfield import _declined, plan_steps
     flux = {k: v for k, v in _flux_kwargs(o).items() if k in ("flux_lm", "flux_w")}
     if not flux:  # an exitance-given lamp: no flux to scale a table with
-        n = len(points)
-        from .farfield import FarPlan
-        return FarPlan(np.zeros(n, bool), np.zeros(n, bool), np.full(n, np.nan),
-                       {"far_field": "not used: the lamp is given by its exitance", "far_field_receivers": 0})
+        return _declined(len(points), "the lamp is given by its exitance", "exitance", {}, time.perf_counter())
     gen = plan_steps(o.mesh, points, normals, **flux, occluders=tuple(occluders), method=kw["method"],
                      resolution=kw["resolution"], near_resolution=kw.get("near_resolution"),
                      tolerance=settings.accuracy, workers=workers)
@@ -567,7 +564,8 @@ def _flux_kwargs(o):
     return {k: getattr(o, k) for k in ("flux_lm", "flux_w", "exitance_w_m2") if getattr(o, k) is not None}
 
 
-def _emitted(o) -> float:
+def emitted_flux(o) -> float:
+    """An emitter's flux (lm or W): given, or its exitance x its area."""
     area = float(triangle_geometry(o.mesh.corners)[2].sum())
     if o.exitance_w_m2 is not None:
         return float(o.exitance_w_m2) * area
@@ -699,7 +697,7 @@ def _scene_steps(scene, settings, workers, runner):
     n_ex = len(pat.areas)
 
     # 3. lamp side: fractions of each emitter's light to each object and to nothing
-    emitted = {objs[e].name: _emitted(objs[e]) for e in emit_idx}
+    emitted = {objs[e].name: emitted_flux(objs[e]) for e in emit_idx}
     lamp = {}
     all_corners = np.concatenate([o.mesh.corners for o in objs])
     obj_of_tri = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
