@@ -251,8 +251,9 @@ def _stepped(steps, start: float, span: float, what: str):
 
 
 # the progress bar's share of each stage of a scene solve (solver/solves/radiosity.py)
-SCENE_STAGES = {"direct": (0.0, 0.45), "lamp balance": (0.45, 0.1), "form factors": (0.55, 0.2),
-                "iteration": (0.75, 0.12), "final gather": (0.87, 0.1)}
+SCENE_STAGES = {"direct": (0.0, 0.4), "lamp balance": (0.4, 0.1),
+                "form factors": (0.5, 0.2), "iteration": (0.7, 0.1), "final gather": (0.8, 0.05),
+                "bright gather": (0.85, 0.13)}
 
 
 def _scene_stepped(steps):

@@ -67,6 +67,13 @@ def test_reads_a_scene(files):
     assert info["meshes"]["Room"].endswith("room.obj")
 
 
+def test_bright_gather_is_read(files):
+    _, settings, _ = read_scene_file(write(files, BASE))
+    assert settings.bright_gather is True
+    _, settings, _ = read_scene_file(write(files, BASE.replace('[solve]', '[solve]\nbright_gather = false')))
+    assert settings.bright_gather is False
+
+
 def test_units_scale_meshes_and_points(files):
     write_obj(files / "lamp_mm.obj", box((1900, 1400, 2500), (2100, 1600, 2600), False, "lamp"))
     text = BASE.replace('unit = "m"', 'unit = "mm"').replace('"lamp.obj"', '"lamp_mm.obj"')
@@ -100,6 +107,7 @@ def test_units_scale_meshes_and_points(files):
     (lambda t: t.replace('patch_size = 0.5', 'patch_size = -1'), "patch_size must be >= 0"),
     (lambda t: t.replace('name = "Work"', 'name = "../x"'), "name '../x'"),
     (lambda t: t + '[[object]\n', "not valid TOML"),
+    (lambda t: t.replace('[solve]', '[solve]\nbright_gather = 1'), "bright_gather must be true or false"),
 ])
 def test_bad_files_are_refused(files, edit, message):
     with pytest.raises(SolverError, match=message.replace("(", r"\(").replace("'", "'")):

@@ -81,7 +81,7 @@ def summary_doc(result, settings, info, seconds) -> dict:
         "decisions": result.decisions, "receivers": recs, "grids": grids,
         "settings": {k: getattr(settings, k) for k in ("method", "resolution", "indirect", "tolerance",
                                                       "max_iterations", "exchange_resolution", "lamp_samples",
-                                                      "accuracy", "lamp_stand_in")},
+                                                      "accuracy", "lamp_stand_in", "bright_gather")},
         "inputs": info,
     }
 

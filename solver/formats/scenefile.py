@@ -14,6 +14,8 @@
     lamp_stand_in = false      # true: a coarse stand-in for lamps that only absorb, in the exchange
                                # rows far from them (faster; moves receiver patches that see a
                                # bright surface through the lamp: docs/radiosity.md section 1)
+    bright_gather = true       # false: small bright objects (a ballast) gathered in hemicube pixels
+                               # like every other patch instead of by focused views (section 1, 5.)
     [[object]]
     name = "Lamp"
     mesh = "lamp.obj"          # OBJ or PLY, path relative to this file
@@ -42,7 +44,7 @@ from .meshio import UNITS, read_mesh_report, read_points_csv
 TOP_KEYS = {"unit", "solve", "object", "grid"}
 SOLVE_KEYS = {"method": str, "resolution": int, "indirect": bool, "tolerance": float,
               "max_iterations": int, "exchange_resolution": int, "lamp_samples": int, "accuracy": float,
-              "lamp_stand_in": bool}
+              "lamp_stand_in": bool, "bright_gather": bool}
 OBJECT_KEYS = {"name": str, "mesh": str, "role": str, "flux_lm": float, "flux_w": float,
                "exitance_w_m2": float, "reflectance": float, "patch_size": float}
 GRID_KEYS = {"name": str, "points": str}

@@ -64,7 +64,7 @@ from ..formfactors.views import hemicube_flat, hemicube_near, hemicube_views, vi
 from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geometry
 from ..scene import Scene, SolveSettings, validate_scene
 from ..stats import summary
-from .accuracy import TOLERANCE_RANGE
+from .accuracy import DEFAULT_TOLERANCE, TOLERANCE_RANGE
 from .direct import METHODS, RESOLUTION_RANGE, SceneContext, build_context, resolve_accuracy
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
@@ -76,6 +76,13 @@ SEED = 20130519
 # triangles (vertex clustering, cells of bounding radius / k for the k tried) in the rows far from it
 STANDIN_MAX_TRIANGLES = 1024
 STANDIN_CELLS = (4, 6, 8, 12, 16, 24, 32)
+# the final gather takes an occluder or emitter that reflects, seen by the median result point in
+# fewer exchange-hemicube pixels than this, from the direct stage's focused views instead of whole
+# pixels (bright_objects; docs/radiosity.md 4.2: a ballast's few pixels made a ripple of 2.7 % of E)
+BRIGHT_MAX_PIXELS = 64
+BRIGHT_PART = 0.1  # an object's bright patches: radiosity >= this x its brightest (the rest err like any)
+BRIGHT_MIN_SHARE = 0.1  # ... gathered by focused views when their RMS share of E >= this x the accuracy
+BRIGHT_ACCURACY_SHARE = 0.5  # their error may add this fraction of the scene's accuracy to E's
 
 
 # ---------------------------------------------------------------------------------------------
@@ -133,7 +140,7 @@ def check_settings(s: SolveSettings) -> SolveSettings:
                 or not lo <= int(v) <= hi:
             raise SolverError(f"{what} must be 0 or an integer in {lo}..{hi}, got {v!r}")
         setattr(s, what, int(v))
-    for what in ("indirect", "lamp_stand_in"):
+    for what in ("indirect", "lamp_stand_in", "bright_gather"):
         if not isinstance(getattr(s, what), (bool, np.bool_)):
             raise SolverError(f"{what} must be true or false, got {getattr(s, what)!r}")
     t = s.tolerance
@@ -259,9 +266,9 @@ def rows_job(job):
 
 
 def gather_job(job):
-    """Indirect irradiance at points: sum_j F(x -> j) B_j (front sides only)."""
+    """Indirect irradiance at points: sum_j F(x -> j) B_j (front sides only); b (N,) or (N, m)."""
     points, normals, ctx, cull, obj, n_obj, n, analytic, b = job
-    out = np.empty(len(points))
+    out = np.empty((len(points),) + np.shape(b)[1:])
     size = _chunk(ctx.n_emit, analytic)
     for s in range(0, len(points), size):
         f, _ = _rows(points[s:s + size], normals[s:s + size], ctx, cull, obj, n_obj, n, analytic)
@@ -453,6 +460,80 @@ def sphere_interception(points, normals, weights, centre, radius) -> float:
     return float((w * f).sum() / w.sum()) if w.sum() > 0 else 0.0
 
 
+def bright_objects(objs, pat, bvals, points, n: int) -> dict:
+    """{object index: decision} of the candidates for the focused gather of small bright patches:
+    occluders and emitters (receivers stay in the hemicube gather: points lie on them), their
+    patches of radiosity >= BRIGHT_PART x the object's brightest (a ballast's underside lit by the
+    lamp it touches, not its dim top), seen in at most BRIGHT_MAX_PIXELS exchange-hemicube pixels
+    by the median point: their bounding sphere covers about pi (r/d)^2 sr, a pixel at the
+    hemicube's centre (2/n)^2 sr (Cohen & Greenberg 1985), so pi n^2 (r/d)^2 / 4 pixels.
+    `patches` lists them; _final_gather then measures their share of E."""
+    out = {}
+    for k, o in enumerate(objs):
+        own = pat.obj == k
+        if o.role == "receiver" or not len(points) or not (bvals[own] > 0).any():
+            continue
+        sel = np.nonzero(own & (bvals >= BRIGHT_PART * bvals[own].max()))[0]
+        c, r = bounding_sphere(pat.corners[sel].reshape(-1, 3))
+        d = np.maximum(np.linalg.norm(points - c, axis=1), r)
+        pixels = float(np.median(np.pi * n * n * (r / d) ** 2 / 4))
+        out[k] = {"bright_patches": int(len(sel)), "of_patches": int(own.sum()), "median_pixels": pixels,
+                  "use": pixels <= BRIGHT_MAX_PIXELS, "patches": sel}
+        if not out[k]["use"]:
+            out[k]["gather"] = f"hemicube pixels: seen in {pixels:.3g} > {BRIGHT_MAX_PIXELS} pixels"
+    return out
+
+
+def _mesh_of(corners, name: str) -> Mesh:
+    """A Mesh of triangles given by their corners (T, 3, 3), identical corners shared, order kept."""
+    verts, inv = np.unique(corners.reshape(-1, 3), axis=0, return_inverse=True)
+    return Mesh(verts, np.asarray(inv).reshape(-1, 3), name=name)
+
+
+def _facing(points, normals, corners) -> np.ndarray:
+    """(P,) True where some triangle shows its front to the point with a corner above the point's
+    horizon (the others cannot send it light)."""
+    _, nrm, _ = triangle_geometry(corners)
+    front = points @ nrm.T - np.einsum("ti,ti->t", nrm, corners[:, 0])[None, :] > 0
+    h = np.einsum("pi,pi->p", points, normals)
+    above = np.zeros_like(front)
+    for c in range(3):
+        above |= normals @ corners[:, c].T > h[:, None]
+    return (front & above).any(1)
+
+
+def bright_gather(o, objs, k, sel, pat, bvals, points, normals, accuracy, d_off, workers, runner):
+    """The light of object k's bright patches `sel` at the points: those patches as an emitter of
+    their radiosity (patch_exitance), the object's other patches and every other object that can
+    block as occluders, method and resolution resolved once at `accuracy` (as a lamp in the direct
+    stage: the lamp in front of a ballast). Yields ("bright gather", done, total); returns
+    (E, decisions)."""
+    from types import SimpleNamespace
+    mesh = _mesh_of(pat.corners[sel], o.name)
+    e = np.zeros(len(points))
+    idx = np.nonzero(_facing(points, normals, pat.corners[sel]))[0]
+    if not len(idx):
+        return e, {"occluders": [], "method": "none: no point faces the patches", "points": 0}
+    rest = np.setdiff1d(np.nonzero(pat.obj == k)[0], sel)
+    own = [SimpleNamespace(name=o.name, mesh=_mesh_of(pat.corners[rest], o.name))] if len(rest) else []
+    rel = np.concatenate([mesh.vertices, points[idx]])
+    blockers = [b for b in own + [objs[j] for j in range(len(objs)) if j != k]
+                if can_block(b.mesh, rel, 0.5 * d_off)]
+    ctx = build_context(mesh, [b.mesh for b in blockers])
+    m = bvals[sel]
+    method, res, near_res, est, _ = resolve_accuracy(ctx, points[idx], normals[idx], len(blockers), "auto", None,
+                                                     m, accuracy)
+    kw = dict(patch_exitance=m, method=method, resolution=res, near_resolution=near_res, error_estimate=est)
+    jobs, groups = _direct_jobs(SimpleNamespace(mesh=mesh), blockers, points[idx], normals[idx], kw, workers)
+    done = len(points) - len(idx)
+    for i, (irr, _dd, _m, _r) in runner.run(direct_job, jobs):
+        e[idx[groups[i]]] = irr
+        done += len(irr)
+        yield "bright gather", done, len(points)
+    return e, {"occluders": [b.name for b in blockers], "method": f"{method} {res}", "error_estimate": est,
+               "points": int(len(idx)), "points_facing_away": int(len(points) - len(idx))}
+
+
 def stand_in(mesh: Mesh, max_triangles: int = STANDIN_MAX_TRIANGLES):
     """A coarse stand-in for a mesh, or None when it has at most 2 x max_triangles triangles: vertex
     clustering (Rossignac & Borrel 1993) on a grid of cells h = radius / k, the finest of
@@ -570,6 +651,74 @@ def emitted_flux(o) -> float:
     if o.exitance_w_m2 is not None:
         return float(o.exitance_w_m2) * area
     return float(o.flux_lm if o.flux_lm is not None else o.flux_w)
+
+
+def _gather_rows(rows_of, cols, recv_idx, n_ex):
+    """(values (len(recv_idx), m) from the stored rows of receiver patches, mask of those found)."""
+    stored, shooters, b_rows = rows_of[:3]
+    pos = np.full(n_ex, -1)
+    pos[recv_idx] = np.arange(len(recv_idx))
+    out = np.zeros((len(recv_idx), cols.shape[1]))
+    have = np.zeros(len(recv_idx), dtype=bool)
+    for i, (data, cc, lengths, *_rest) in stored.items():
+        rows = shooters[b_rows[i]:b_rows[i + 1]]
+        keep = pos[rows] >= 0
+        if not keep.any():
+            continue
+        rid = np.repeat(np.arange(len(rows)), lengths)
+        for c in range(cols.shape[1]):
+            out[pos[rows[keep]], c] = np.bincount(rid, weights=data * cols[cc, c], minlength=len(rows))[keep]
+        have[pos[rows[keep]]] = True
+    return out, have
+
+
+def _final_gather(objs, pat, bvals, p_off, recv_idx, grid_pts, grids, e_dir, n_pat, rows_of, settings, d_off,
+                  workers, runner):
+    """E_indirect at the receiver patches recv_idx, then the grids' points: sum_j F(x -> j) B_j in
+    hemicube pixels (the stored rows where there are, item buffers elsewhere), except small bright
+    patches (bright_objects), whose share is gathered first in pixels, to size the accuracy, then by
+    focused views (bright_gather). Yields progress; returns (E_indirect, bright decisions)."""
+    ectx, cull_p, n_obj, ex_res, analytic = rows_of[3:]
+    n_ex = len(pat.areas)
+    gp = np.concatenate([p_off[recv_idx]] + grid_pts)
+    gn = np.concatenate([pat.normals[recv_idx]] + [g.normals for g in grids])
+    e_pts = np.concatenate([e_dir[recv_idx], e_dir[n_pat:]])
+    bright = bright_objects(objs, pat, bvals, gp, ex_res) if settings.bright_gather and not analytic else {}
+    chosen = [k for k, d in bright.items() if d["use"]]
+    cols = np.zeros((n_ex, 1 + len(chosen)))
+    cols[:, 0] = bvals
+    for c, k in enumerate(chosen):
+        sel = bright[k]["patches"]
+        cols[sel, 0], cols[sel, c + 1] = 0.0, bvals[sel]
+    e = np.zeros((len(gp), cols.shape[1]))
+    e[:len(recv_idx)], have = _gather_rows(rows_of, cols, recv_idx, n_ex)
+    need = np.concatenate([np.nonzero(~have)[0], np.arange(len(recv_idx), len(gp))])
+    b = _split(len(need), workers)
+    jobs = [(gp[need[b[i]:b[i + 1]]], gn[need[b[i]:b[i + 1]]], ectx, cull_p, pat.obj, n_obj, ex_res, analytic,
+             cols) for i in range(len(b) - 1)] if len(need) else []
+    for i, res in runner.run(gather_job, jobs):
+        e[need[b[i]:b[i + 1]]] = res
+        yield "final gather", int(b[i + 1]), len(need)
+    acc = settings.accuracy or DEFAULT_TOLERANCE
+    for c, k in enumerate(chosen):
+        d = bright[k]
+        # their own relative error r adds r x s_i to point i's, s_i their share of E there (measured
+        # in pixels): the accuracy over the RMS share meets it in the RMS over the points
+        tot = e_pts + e.sum(1)
+        s_i = e[tot > 0, c + 1] / tot[tot > 0]  # (points lit by nothing have no share)
+        share = float(np.sqrt(np.mean(s_i ** 2))) if len(s_i) else 0.0
+        d["share_of_e"] = share
+        if share < BRIGHT_MIN_SHARE * acc:
+            d["gather"] = f"hemicube pixels: RMS share of E {share:.2g} < {BRIGHT_MIN_SHARE:g} x accuracy"
+            continue
+        acc_k = min(TOLERANCE_RANGE[1], BRIGHT_ACCURACY_SHARE * acc / share)
+        pixels_mean = float(e[:, c + 1].mean())
+        e[:, c + 1], more = yield from bright_gather(objs[k], objs, k, d["patches"], pat, bvals, gp, gn, acc_k,
+                                                     d_off, workers, runner)
+        d.update(more, gather="focused views (as the direct stage)", accuracy=acc_k, mean_in_pixels=pixels_mean,
+                 mean_focused=float(e[:, c + 1].mean()))
+    out = {objs[k].name: {key: v for key, v in d.items() if key not in ("patches", "use")} for k, d in bright.items()}
+    return e.sum(1), out
 
 
 def scene_steps(scene: Scene, settings: SolveSettings | None = None, workers: int = 1):
@@ -839,29 +988,16 @@ def _scene_steps(scene, settings, workers, runner):
     e_ind_pat = np.zeros(n_ex)
     e_ind_grid = []
     if indirect and bvals.any():
-        have = np.zeros(n_ex, dtype=bool)
-        for i, (data, cols, lengths, *_rest) in stored.items():
-            rows = shooters[b_rows[i]:b_rows[i + 1]]
-            rid = np.repeat(np.arange(len(rows)), lengths)
-            e_ind_pat[rows] = np.bincount(rid, weights=data * bvals[cols], minlength=len(rows))
-            have[rows] = True
-        need = recv_idx[~have[recv_idx]]
-        gp = np.concatenate([p_off[need]] + grid_pts)
-        gn = np.concatenate([pat.normals[need]] + [g.normals for g in scene.grids])
-        if len(gp):
-            cull_p = closed_obj[pat.obj]
-            b = _split(len(gp), workers)
-            jobs = [(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], ectx, cull_p, pat.obj, n_obj, ex_res, analytic,
-                     bvals) for i in range(len(b) - 1)]
-            out = np.zeros(len(gp))
-            for i, res in runner.run(gather_job, jobs):
-                out[b[i]:b[i + 1]] = res
-                yield "final gather", int(b[i + 1]), len(gp)
-            e_ind_pat[need] = out[:len(need)]
-            s = len(need)
-            for g in scene.grids:
-                e_ind_grid.append(out[s:s + len(g.points)])
-                s += len(g.points)
+        rows_of = (stored, shooters, b_rows, ectx, closed_obj[pat.obj], n_obj, ex_res, analytic)
+        e_ind, dec_b = yield from _final_gather(objs, pat, bvals, p_off, recv_idx, grid_pts, scene.grids, e_dir,
+                                                n_pat, rows_of, settings, d_off, workers, runner)
+        if dec_b:
+            dec.setdefault("exchange", {})["bright_gather"] = dec_b
+        e_ind_pat[recv_idx] = e_ind[:len(recv_idx)]
+        s = len(recv_idx)
+        for g in scene.grids:
+            e_ind_grid.append(e_ind[s:s + len(g.points)])
+            s += len(g.points)
     receivers = []
     for k, o in enumerate(objs):
         if o.role != "receiver":
