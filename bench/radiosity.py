@@ -51,9 +51,10 @@ REF_FINE = dict(room=0.2, desk=0.15, exchange=128, method="focused", resolution=
 REF_COARSE = dict(room=0.3, desk=0.2, exchange=128, method="focused", resolution=96, tolerance=1e-5)
 # the accuracy ladder, cheap to fine (room patch m, desk patch m, exchange hemicube, direct method)
 LADDER = [dict(room=0.6, desk=0.3, exchange=32), dict(room=0.4, desk=0.25, exchange=64),  # = office.toml
+          dict(room=0.4, desk=0.25, exchange=64, bright_gather=False),  # the ballasts in hemicube pixels
           dict(room=0.3, desk=0.2, exchange=64), dict(room=0.4, desk=0.25, exchange=128),
-          REF_COARSE, dict(room=0.4, desk=0.25, exchange=256)]  # cached runs reused unless --timing-only
-QUIET_LADDER = LADDER[:4]  # --timing-only: the ladder without the two slow runs (coarse, 256)
+          dict(room=0.4, desk=0.25, exchange=256)]  # cached runs reused unless --timing-only
+QUIET_LADDER = LADDER[:5]  # --timing-only: the ladder without its slow run (256)
 # Radiance: the lamps as `light` (every triangle a source) or `glow` (found by ambient rays only)
 RADIANCE_DIRECT = "light -ab 0 -ds 0.2 -dj 0 -dt 0 -dc 1"
 RADIANCE_TOTAL = "light -ab 6 -ad 256 -as 128 -aa 0.2 -ar 16 -lw 1e-3 -dt 0.05 -dc 0.5 -ds 0.2"
@@ -81,12 +82,12 @@ def _toml_value(v):
 
 
 def scene_copy(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, indirect=True,
-               src=OFFICE) -> str:
+               bright_gather=True, src=OFFICE) -> str:
     """office.toml with the solve settings and patch sizes changed, absolute mesh paths."""
     doc = tomllib.loads(src.read_text())
     solve = dict(doc.get("solve", {}))
     solve.update(method=method, resolution=int(resolution), exchange_resolution=int(exchange),
-                 tolerance=float(tolerance), indirect=bool(indirect))
+                 tolerance=float(tolerance), indirect=bool(indirect), bright_gather=bool(bright_gather))
     lines = [f"unit = {_toml_value(doc.get('unit', 'm'))}", "[solve]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in solve.items()]
     for o in doc["object"]:
@@ -100,12 +101,13 @@ def scene_copy(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3
     return "\n".join(lines) + "\n"
 
 
-def run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, workers=2, indirect=True):
+def run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, workers=2, indirect=True,
+        bright_gather=True):
     """One `python -m solver scene` subprocess; returns the grid's E, E_direct, E_indirect and the
     run's wall time, peak memory, patch counts, load before / after."""
     with tempfile.TemporaryDirectory(prefix="hemilux_bench_") as tmp:
         f = Path(tmp) / "office.toml"
-        f.write_text(scene_copy(room, desk, exchange, method, resolution, tolerance, indirect))
+        f.write_text(scene_copy(room, desk, exchange, method, resolution, tolerance, indirect, bright_gather))
         out = Path(tmp) / "out"
         errf = open(Path(tmp) / "stderr", "w+")
         before = load1()
@@ -122,7 +124,7 @@ def run(room, desk, exchange, method="auto", resolution=0, tolerance=1e-3, worke
         grid = np.loadtxt(out / "Workplane.csv", delimiter=",", skiprows=1)
     ex = doc["decisions"].get("exchange", {})
     r = dict(settings=dict(room=room, desk=desk, exchange=exchange, method=method, resolution=resolution,
-                           tolerance=tolerance, indirect=indirect, workers=workers),
+                           tolerance=tolerance, indirect=indirect, workers=workers, bright_gather=bright_gather),
              e=grid[:, 6].tolist(), e_direct=grid[:, 7].tolist(), e_indirect=grid[:, 8].tolist(),
              wall_s=round(wall, 2), solver_s=round(doc["seconds"], 2), peak_mb=round(ru.ru_maxrss / 1024.0, 1),
              patches=doc["patches"], shooting=ex.get("shooting_patches", 0), iterations=doc["iterations"],
@@ -199,7 +201,8 @@ def header(what):
 
 def fmt_settings(s):
     d = f"{s['method']} {s['resolution']}" if s.get("resolution") else s.get("method", "auto")
-    return f"| {s['room']} | {s['desk']} | {s['exchange']} | {d} | {s['tolerance']:g} |"
+    g = "" if s.get("bright_gather", True) else " (bright_gather off)"
+    return f"| {s['room']} | {s['desk']} | {s['exchange']}{g} | {d} | {s['tolerance']:g} |"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -255,12 +258,10 @@ def part_accuracy(a, ladder=LADDER):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for s in ladder:
-        full = dict(dict(method="auto", resolution=0, tolerance=1e-3), **s)
+        full = dict(dict(method="auto", resolution=0, tolerance=1e-3, bright_gather=True), **s)
         hit = [v for v in cache.values() if isinstance(v, dict) and v.get("settings", {}).get("exchange") is not None
                and all(v["settings"].get(k) == full[k] for k in full)]
-        if s == REF_COARSE and not a.timing_only:
-            r = reference(a, ("coarse",))["coarse"]
-        elif hit and not a.timing_only:
+        if hit and not a.timing_only:
             r = hit[0]
         else:
             r = run(workers=a.workers, **s)
