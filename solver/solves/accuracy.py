@@ -118,9 +118,11 @@ def _ladder(view: str):
 
 
 def _pilot(ctx, p, n, m, view, target):
-    """Pilot at N/2 and N, N the first ladder resolution >= target (and >= PILOT_MIN_TOP)."""
+    """Pilot at N/2 and N, N the first ladder resolution >= target (and >= PILOT_MIN_TOP); the
+    fit keeps the sample's values at N (e, e_res) for choose_lod."""
     top = next((r for r in _ladder(view) if r >= max(target, PILOT_MIN_TOP[view])), _ladder(view)[-1])
-    return _fit(_irradiance(ctx, p, n, m, view, top // 2), _irradiance(ctx, p, n, m, view, top), top)
+    e_top = _irradiance(ctx, p, n, m, view, top)
+    return {**_fit(_irradiance(ctx, p, n, m, view, top // 2), e_top, top), "e": e_top, "e_res": top}
 
 
 def _extrapolate(fit: dict, res: int) -> tuple[float, float]:
@@ -177,6 +179,7 @@ def _group_fits(ctx, p, n, m, groups: dict, tol=None) -> dict:
         res = _cheapest(fit, view, tol)
         if res > fit["top"]:
             fit, res = _refine(ctx, p[s], n[s], m, view, tol, fit)
+        fit["sample"] = s
         out[name] = (view, len(idx), len(s), fit, res)
     return out
 
@@ -202,13 +205,14 @@ def _exact(ctx, n_occluders: int) -> bool:
 
 
 def choose_resolution(ctx, points, normals, tolerance=DEFAULT_TOLERANCE, *, n_occluders: int = 0,
-                      exitance=None, method: str = "auto"):
+                      exitance=None, method: str = "auto", emitter_lod: bool = False):
     """(method, resolution, error_estimate, decisions) meeting a relative RMS error `tolerance`.
 
     method 'auto' (analytic when the lamp cannot shadow itself and nothing occludes it, else focused
     with hemicubes near the lamp), 'focused' or 'hemicube'. decisions['hemicube_resolution'] is the
     resolution of the near receivers' hemicubes (pass it to compute_irradiance as near_resolution).
-    exitance: per emitter patch (default uniform; only the ratio matters).
+    exitance: per emitter patch (default uniform; only the ratio matters). emitter_lod: also decide
+    the emitter's level of detail for the far receivers (choose_lod): decisions['emitter_lod'].
     """
     tol = check_tolerance(tolerance)
     p, n = np.asarray(points, float) - ctx.offset, np.asarray(normals, float)
@@ -230,7 +234,11 @@ def choose_resolution(ctx, points, normals, tolerance=DEFAULT_TOLERANCE, *, n_oc
         per_group[name] = (cnt, *_extrapolate(fit, res))
         if per_group[name][1] > tol:
             decisions[f"{name}_tolerance_not_met"] = f"the ladder ends at {res}"
-    estimate = _combine(per_group, len(p), _how(fits))
+    how = _how(fits)
+    if emitter_lod and method != "hemicube" and "far" in fits:
+        decisions["emitter_lod"], per_group["far"], note = choose_lod(ctx, p, n, m, fits["far"], per_group["far"], tol)
+        how += note
+    estimate = _combine(per_group, len(p), how)
     if method == "hemicube":
         res, near_res = chosen["near"], None
     else:
@@ -270,3 +278,74 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
         how += ("; for hybrid the focused / hemicube pilot is an upper bound only where hybrid converges "
                 "at least as fast (it does not on the 3U lamp at low resolution: docs/benchmark.md)")
     return _combine(per_group, len(p), how)
+
+
+# ---------------------------------------------------------------------------------------------
+# the emitter's level of detail (formfactors/lod.py), decided on the pilot's far receivers
+
+LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
+LOD_MIN_RECEIVERS = 2 * PILOT_SAMPLES  # fewer far receivers would not repay the trials (~30-60 ms each)
+# cell sides tried, in pixels of the focused view at the lamp (the smallest footprint over the sample),
+# coarsest first: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
+# leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
+# difference from the fine mesh (which itself is 0.26 % from the reference)
+LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
+LOD_MAX_SHARE = 0.7  # a coarse mesh keeping more of the fine triangles saves too little to be worth it
+
+
+def pixel_footprint_m(ctx, p, n, res: int) -> float:
+    """The smallest world size (m) of a focused-view pixel at the lamp's centre over receivers p."""
+    from ..formfactors.views import focused_views
+    views, _, _ = focused_views(p, n, ctx.centre, ctx.all_vertices[:ctx.n_emit_vertices],
+                                ctx.n_emit_vertices, res)
+    return float((views.dx * np.linalg.norm(p - ctx.centre, axis=1)).min())
+
+
+def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
+    """(decision, (count, rms, max) of the far group, note for the estimate's method).
+
+    The coarse emitter (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel footprint,
+    coarsest first) is computed on the pilot's far sample at the run's resolution and compared
+    with the fine one there; it is kept when the far group's pixel error estimate and that RMS
+    relative difference, added in quadrature (independent errors), stay within tol; the max adds
+    the largest difference. The difference contains the pixel noise of both meshes, so it
+    overstates what the coarse mesh changes: the estimate stays an upper bound."""
+    from .direct import coarse_context, coarse_receivers, lod_refused
+    view, cnt, k, fit, res = far_fit
+    why = lod_refused(ctx, "focused", m)
+    if not why and ctx.n_emit < LOD_MIN_TRIANGLES:
+        why = f"{ctx.n_emit} emitter triangles (< {LOD_MIN_TRIANGLES}): the fine mesh is cheap enough"
+    if not why and cnt < LOD_MIN_RECEIVERS:
+        why = f"{cnt} far receivers (< {LOD_MIN_RECEIVERS}): the trials would not pay for themselves"
+    if why:
+        return {"used": False, "why": why}, far_group, ""
+    s = fit["sample"]
+    e_fine = fit["e"] if fit.get("e_res") == res else _irradiance(ctx, p[s], n[s], m, "focused", res)
+    pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
+    _, pix_rms, pix_max = far_group
+    tried = []
+    for cells in LOD_CELL_PIXELS:
+        cctx, _ = coarse_context(ctx, cells * pixel_m)
+        row = {"cell_pixels": cells, "coarse_triangles": cctx.n_emit}
+        tried.append(row)
+        if cctx.n_emit > LOD_MAX_SHARE * ctx.n_emit:
+            row["why"] = f"keeps more than {LOD_MAX_SHARE:.0%} of the triangles"
+            break  # finer cells keep still more
+        serve = coarse_receivers(cctx, p[s])
+        e_c = e_fine.copy()
+        e_c[serve] = _irradiance(cctx, p[s][serve], n[s][serve], np.full(cctx.n_emit, m[0]), "focused", res)
+        ok = e_fine > 1e-9 * max(float(e_fine.max()), 1e-300)
+        d = np.abs(e_c[ok] / e_fine[ok] - 1) if ok.any() else np.zeros(1)
+        d_rms, d_max = float(np.sqrt(np.mean(d ** 2))), float(d.max())
+        combined = float(np.hypot(pix_rms, d_rms))
+        row.update(difference_rms=d_rms, difference_max=d_max, estimate_rms=combined)
+        if combined <= tol:
+            decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
+                        "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit, "resolution": res,
+                        "sampled": len(s), "difference_rms": d_rms, "difference_max": d_max, "tried": tried}
+            note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
+                    f"cells of {cells:g} pixels): its RMS relative difference from the fine mesh on the far "
+                    f"sample at {res}, {d_rms:.3g}, added in quadrature (max: added)")
+            return decision, (cnt, combined, pix_max + d_max), note
+    return ({"used": False, "why": "no coarse mesh kept the estimate within the tolerance", "tried": tried},
+            far_group, "")

@@ -16,6 +16,7 @@ from ..formfactors.analytic import point_triangle_form_factors
 from ..errors import Cancelled, SolverError
 from ..mesh import (Mesh, bounding_sphere, cap_holes, edge_topology, make_patches, orientation,
                     triangle_geometry, weld_index)
+from ..formfactors.lod import cluster_mesh, spread_to_fine
 from ..formfactors.views import FOCUS_MIN_DISTANCE, projected_form_factors
 
 METHODS = ("auto", "analytic", "hemicube", "focused", "paper", "hybrid")
@@ -164,6 +165,36 @@ def build_context(emitter: Mesh, occluders=(), emitter_patch_size_m=None) -> Sce
         n_lids=0 if lids is None else len(lids.triangles), lid_note=lid_note)
 
 
+def coarse_context(ctx: SceneContext, cell_m: float) -> tuple[SceneContext, np.ndarray]:
+    """ctx with the emitter replaced by its vertex clustering on cells of cell_m (formfactors/lod.py),
+    its lids and occluders as they were, and back faces culled as ctx culls them (whether that is
+    good enough is measured: accuracy.choose_lod). The bounding radius grows by the cell diagonal
+    (a coarse vertex lies in the cell of its fine ones). Returns (coarse ctx, fine_to_coarse)."""
+    nv, te = ctx.n_emit_vertices, ctx.n_emit
+    verts, tri, f2c = cluster_mesh(ctx.all_vertices[:nv], ctx.all_tri_idx[:te], cell_m)
+    all_v = np.concatenate([verts, ctx.all_vertices[nv:]])
+    all_t = np.concatenate([tri, ctx.all_tri_idx[te:] - nv + len(verts)])
+    corners, all_corners = verts[tri], all_v[all_t]
+    _, normals, areas = triangle_geometry(corners)
+    cen, nrm_all, _ = triangle_geometry(all_corners)
+    rad = np.sqrt(((all_corners - cen[:, None, :]) ** 2).sum(-1).max(1))
+    radius = ctx.radius + cell_m * np.sqrt(3.0)
+    return SceneContext(
+        offset=ctx.offset, emit_corners=corners, emit_normals=normals, emit_areas=areas,
+        emit_offset=np.einsum("ti,ti->t", normals, corners[:, 0]), all_vertices=all_v, all_tri_idx=all_t,
+        n_emit_vertices=len(verts), n_emit=len(tri), closed=ctx.closed, convex=False, centre=ctx.centre,
+        radius=radius, near=ctx.near,
+        all_planes=np.column_stack([nrm_all, np.einsum("ti,ti->t", nrm_all, all_corners[:, 0])]),
+        all_spheres=np.column_stack([cen, rad]), watertight=ctx.watertight, n_lids=ctx.n_lids,
+        lid_note=ctx.lid_note), f2c
+
+
+def coarse_receivers(cctx: SceneContext, p_local: np.ndarray) -> np.ndarray:
+    """(R,) True for the receivers that see the coarse emitter: those the focused view serves even
+    around the coarse mesh's grown sphere; the nearer ones keep the fine mesh."""
+    return np.linalg.norm(p_local - cctx.centre, axis=1) >= FOCUS_MIN_DISTANCE * cctx.radius
+
+
 def _check_receivers(points, normals):
     p = np.asarray(points, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
@@ -262,10 +293,11 @@ def form_factor_chunk(ctx, p, n, method, res, counts, near_res=None):
 
 
 def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, tolerance=None,
-                     near_resolution=None, estimate_error=False):
+                     near_resolution=None, estimate_error=False, lod=False):
     """(method, resolution, near_resolution, error_estimate, decisions) for a run. auto, focused or
-    hemicube with a tolerance and no resolution: accuracy.choose_resolution. Otherwise plan()'s
-    fixed settings, with
+    hemicube with a tolerance and no resolution: accuracy.choose_resolution (with lod=True it also
+    decides the emitter's level of detail: decisions['emitter_lod'], whose cell_m the run takes as
+    emitter_lod). Otherwise plan()'s fixed settings, with
     an estimate when estimate_error is True. The command line calls this once in the parent so
     that every worker process runs the same settings."""
     from . import accuracy
@@ -276,7 +308,7 @@ def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, t
     if chooses:
         tol = tolerance
         method_used, res, est, decisions = accuracy.choose_resolution(
-            ctx, points, normals, tol, n_occluders=n_occluders, exitance=m, method=method)
+            ctx, points, normals, tol, n_occluders=n_occluders, exitance=m, method=method, emitter_lod=lod)
         if method_used in ("hemicube", "paper") and res % 2:
             res += 1
         return method_used, res, decisions.get("hemicube_resolution"), est, decisions
@@ -294,14 +326,44 @@ def resolve_accuracy(ctx, points, normals, n_occluders, method, resolution, m, t
     return method_used, res, near_res, est, decisions
 
 
+def _lod_for_run(ctx, cell_m, method, m, keep_matrix, decisions):
+    """(coarse ctx, fine_to_coarse) when the run uses an emitter level of detail of cell_m, else
+    None; a level of detail that cannot apply to this run is refused with a SolverError."""
+    if cell_m is None or cell_m is False:
+        return None
+    if isinstance(cell_m, (bool, np.bool_)) or not np.isfinite(float(cell_m)) or float(cell_m) <= 0:
+        raise SolverError(f"emitter_lod must be a cell size in metres > 0, got {cell_m!r}")
+    why = lod_refused(ctx, method, m, keep_matrix)
+    if why:
+        raise SolverError(f"emitter_lod: {why}")
+    cctx, f2c = coarse_context(ctx, float(cell_m))
+    if not isinstance(decisions.get("emitter_lod"), dict) or not decisions["emitter_lod"].get("used"):
+        decisions["emitter_lod"] = {"used": True, "cell_m": float(cell_m), "fine_triangles": ctx.n_emit,
+                                    "coarse_triangles": cctx.n_emit, "how": "given (emitter_lod=)"}
+    return cctx, f2c
+
+
+def lod_refused(ctx, method, m, keep_matrix=False) -> str:
+    """Why an emitter level of detail cannot serve this run ("" when it can)."""
+    if method != "focused":
+        return f"only for the focused view (method {method})"
+    if keep_matrix:
+        return "keep_matrix needs the fine emitter's own form factors"
+    if not ctx.closed:
+        return "the emitter is open and no lids close it (its back faces block)"
+    if np.ptp(m) != 0:
+        return "the emitter's exitance is not uniform"
+    return ""
+
+
 def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                      patch_exitance=None, occluders=(), method="auto", resolution=None,
                      emitter_patch_size_m=None, keep_matrix=False, chunk=None, tolerance=None,
-                     near_resolution=None, estimate_error=False, error_estimate=None):
+                     near_resolution=None, estimate_error=False, error_estimate=None, emitter_lod=None):
     """Generator form of compute_irradiance: yields (done, total) after each chunk of receivers and
     returns the IrradianceResult as StopIteration.value (Blender's modal operator steps it).
     error_estimate: a dict to report as is instead of estimating (the command line's workers run
-    settings resolved once by resolve_accuracy)."""
+    settings resolved once by resolve_accuracy); emitter_lod: see compute_irradiance."""
     t0 = time.perf_counter()
     if not isinstance(emitter, Mesh):
         raise SolverError("emitter must be a solver.Mesh (see mesh_from_arrays)")
@@ -314,37 +376,57 @@ def irradiance_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=Non
     m, unit = _exitance(ctx, flux_lm, flux_w, exitance_w_m2, patch_exitance)
     if near_resolution is not None:
         near_resolution = _check_method(method, near_resolution)
+    decide_lod = emitter_lod is None and not keep_matrix and error_estimate is None
     if error_estimate is not None:
         method_used, res, decisions = plan(ctx, len(occluders), method, res)
         near_res, est = near_resolution, dict(error_estimate)
     else:
         method_used, res, near_res, est, decisions = resolve_accuracy(
-            ctx, p, n, len(occluders), method, res, m, tolerance, near_resolution, estimate_error)
+            ctx, p, n, len(occluders), method, res, m, tolerance, near_resolution, estimate_error,
+            lod=decide_lod)
+    if decide_lod:
+        emitter_lod = (decisions.get("emitter_lod") or {}).get("cell_m")
+    lod = _lod_for_run(ctx, emitter_lod, method_used, m, keep_matrix, decisions)
     p = p - ctx.offset
     total = len(p)
     views_per = 5 if method_used in ("hemicube", "paper") else 1
-    size = chunk or max(1, min(256, PAIR_BUDGET // (views_per * len(ctx.all_tri_idx))))
     e = np.empty(total)
     ffsum = np.empty(total)
     patch_sum = np.zeros(ctx.n_emit)
     matrix = np.empty((total, ctx.n_emit)) if keep_matrix else None
     counts = {"focused": 0, "hemicube": 0, "clamped": 0}
-    for s in range(0, total, size):
-        ff = form_factor_chunk(ctx, p[s:s + size], n[s:s + size], method_used, res, counts, near_res)
-        # a point sees at most its whole hemisphere: hybrid (analytic factors times visibility)
-        # can exceed 1 only for a receiver within rounding of a surface; scale it back and say so.
-        # (analytic ignores occlusion by definition and may exceed 1 inside a self-shadowing lamp.)
-        over = ff.sum(1) > 1.0 + 1e-9 if method_used == "hybrid" else None
-        if over is not None and over.any():
-            ff[over] /= ff[over].sum(1, keepdims=True)
-            counts["clamped"] += int(over.sum())
-        contrib = ff * m[None, :]
-        e[s:s + size] = contrib.sum(1)
-        ffsum[s:s + size] = ff.sum(1)
-        patch_sum += contrib.sum(0)
-        if keep_matrix:
-            matrix[s:s + size] = ff
-        yield min(s + size, total), total
+    groups = [(ctx, np.arange(total), m)]
+    if lod is not None:  # the far receivers see the coarse emitter, with the fine lamp's exitance
+        coarse = coarse_receivers(lod[0], p)
+        groups = [(ctx, np.nonzero(~coarse)[0], m), (lod[0], np.nonzero(coarse)[0], np.full(lod[0].n_emit, m[0]))]
+        coarse_sum = np.zeros(lod[0].n_emit)
+        decisions["emitter_lod_receivers"] = int(coarse.sum())
+    done = 0
+    for gctx, rows, gm in groups:
+        size = chunk or max(1, min(256, PAIR_BUDGET // (views_per * len(gctx.all_tri_idx))))
+        for s in range(0, len(rows), size):
+            r = rows[s:s + size]
+            ff = form_factor_chunk(gctx, p[r], n[r], method_used, res, counts, near_res)
+            # a point sees at most its whole hemisphere: hybrid (analytic factors times visibility)
+            # can exceed 1 only for a receiver within rounding of a surface; scale it back and say so.
+            # (analytic ignores occlusion by definition and may exceed 1 inside a self-shadowing lamp.)
+            over = ff.sum(1) > 1.0 + 1e-9 if method_used == "hybrid" else None
+            if over is not None and over.any():
+                ff[over] /= ff[over].sum(1, keepdims=True)
+                counts["clamped"] += int(over.sum())
+            contrib = ff * gm[None, :]
+            e[r] = contrib.sum(1)
+            ffsum[r] = ff.sum(1)
+            if gctx is ctx:
+                patch_sum += contrib.sum(0)
+            else:
+                coarse_sum += contrib.sum(0)
+            if keep_matrix:
+                matrix[r] = ff
+            done += len(r)
+            yield done, total
+    if lod is not None:  # each coarse triangle's share back to the fine triangles that became it
+        patch_sum += spread_to_fine(coarse_sum, lod[1], ctx.emit_areas)
     if method_used in ("focused", "hybrid"):
         decisions["focused_receivers"] = counts["focused"]
         decisions["hemicube_receivers"] = counts["hemicube"]
@@ -380,7 +462,8 @@ def run_steps(gen, progress=None):
 def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, exitance_w_m2=None,
                        patch_exitance=None, occluders=(), method="auto", resolution=None,
                        emitter_patch_size_m=None, progress=None, keep_matrix=False, chunk=None,
-                       tolerance=None, near_resolution=None, estimate_error=False, error_estimate=None):
+                       tolerance=None, near_resolution=None, estimate_error=False, error_estimate=None,
+                       emitter_lod=None):
     """Irradiance E_j = sum_i M_i F(j -> i) at receiver points (R, 3) with unit normals (R, 3).
 
     Exactly one of: flux_lm (results in lux), flux_w (W/m2), exitance_w_m2 (uniform exitance,
@@ -394,11 +477,19 @@ def compute_irradiance(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=N
     and reports result.error_estimate {rms, max, method}; so do 'focused' and 'hemicube'. Without
     a tolerance the fixed settings of plan() are used (auto: focused 48); estimate_error=True then
     estimates their error the same way.
+
+    Emitter level of detail (formfactors/lod.py): when the tolerance chooses the resolution (and
+    keep_matrix is off), the far receivers may see a clustered coarse emitter instead of the fine
+    one, kept only where the pilot measures that the estimate stays within the tolerance; the
+    decision is result.decisions['emitter_lod'] and its measured difference is in the estimate.
+    emitter_lod=False never uses one; a cell size in metres (a previous decision's cell_m) uses it
+    without measuring (the command line's workers; the estimate passed with it must include it).
     """
     gen = irradiance_steps(emitter, points, normals, flux_lm=flux_lm, flux_w=flux_w,
                            exitance_w_m2=exitance_w_m2, patch_exitance=patch_exitance,
                            occluders=occluders, method=method, resolution=resolution,
                            emitter_patch_size_m=emitter_patch_size_m, keep_matrix=keep_matrix,
                            chunk=chunk, tolerance=tolerance, near_resolution=near_resolution,
-                           estimate_error=estimate_error, error_estimate=error_estimate)
+                           estimate_error=estimate_error, error_estimate=error_estimate,
+                           emitter_lod=emitter_lod)
     return run_steps(gen, progress)
