@@ -236,7 +236,8 @@ def choose_resolution(ctx, points, normals, tolerance=DEFAULT_TOLERANCE, *, n_oc
             decisions[f"{name}_tolerance_not_met"] = f"the ladder ends at {res}"
     how = _how(fits)
     if emitter_lod and method != "hemicube" and "far" in fits:
-        decisions["emitter_lod"], per_group["far"], note = choose_lod(ctx, p, n, m, fits["far"], per_group["far"], tol)
+        decisions["emitter_lod"], chosen["far"], per_group["far"], note = choose_lod(
+            ctx, p, n, m, fits["far"], per_group["far"], tol)
         how += note
     estimate = _combine(per_group, len(p), how)
     if method == "hemicube":
@@ -285,8 +286,8 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
 
 LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
 LOD_MIN_RECEIVERS = 2 * PILOT_SAMPLES  # fewer far receivers would not repay the trials (~30-60 ms each)
-# cell sides tried, in pixels of the focused view at the lamp (the smallest footprint over the sample),
-# coarsest first: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
+# cell sides tried, in pixels of the far group's focused view at the lamp (the smallest footprint over
+# the sample), coarsest first, at that resolution and then at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
@@ -301,16 +302,32 @@ def pixel_footprint_m(ctx, p, n, res: int) -> float:
     return float((views.dx * np.linalg.norm(p - ctx.centre, axis=1)).min())
 
 
+def _lod_trial(ctx, cctx, p, n, m, s, res, e_fine, pix_rms, tol):
+    """The coarse emitter cctx tried on the far sample s at resolution res (choose_lod): its RMS and
+    max relative difference from the fine mesh's e_fine and the combined estimate."""
+    from .direct import coarse_receivers
+    serve = coarse_receivers(cctx, p[s])
+    e_c = e_fine.copy()
+    e_c[serve] = _irradiance(cctx, p[s][serve], n[s][serve], np.full(cctx.n_emit, m[0]), "focused", res)
+    ok = e_fine > 1e-9 * max(float(e_fine.max()), 1e-300)
+    d = np.abs(e_c[ok] / e_fine[ok] - 1) if ok.any() else np.zeros(1)
+    d_rms = float(np.sqrt(np.mean(d ** 2)))
+    return {"difference_rms": d_rms, "difference_max": float(d.max()), "estimate_rms": float(np.hypot(pix_rms, d_rms))}
+
+
 def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
-    """(decision, (count, rms, max) of the far group, note for the estimate's method).
+    """(decision, far resolution, (count, rms, max) of the far group, note for the estimate).
 
     The coarse emitter (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel footprint,
-    coarsest first) is computed on the pilot's far sample at the run's resolution and compared
-    with the fine one there; it is kept when the far group's pixel error estimate and that RMS
-    relative difference, added in quadrature (independent errors), stay within tol; the max adds
-    the largest difference. The difference contains the pixel noise of both meshes, so it
-    overstates what the coarse mesh changes: the estimate stays an upper bound."""
-    from .direct import coarse_context, coarse_receivers, lod_refused
+    coarsest first) is computed on the pilot's far sample and compared with the fine one at the
+    same resolution: the far group's resolution first, then the next of the ladder (whose pixel
+    error is smaller, leaving more room; tried only for a coarse mesh of at most LOD_MAX_SHARE x
+    res / next of the triangles, a cost at least as low as the fine mesh at res). It is kept when
+    the pixel error estimate at that resolution and the RMS relative difference, added in
+    quadrature (independent errors), stay within tol; the max adds the largest difference. The
+    difference contains the pixel noise of both meshes, so it overstates what the coarse mesh
+    changes: the estimate stays an upper bound."""
+    from .direct import lod_refused
     view, cnt, k, fit, res = far_fit
     why = lod_refused(ctx, "focused", m)
     if not why and ctx.n_emit < LOD_MIN_TRIANGLES:
@@ -318,34 +335,35 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     if not why and cnt < LOD_MIN_RECEIVERS:
         why = f"{cnt} far receivers (< {LOD_MIN_RECEIVERS}): the trials would not pay for themselves"
     if why:
-        return {"used": False, "why": why}, far_group, ""
+        return {"used": False, "why": why}, res, far_group, ""
+    from .direct import coarse_context
     s = fit["sample"]
-    e_fine = fit["e"] if fit.get("e_res") == res else _irradiance(ctx, p[s], n[s], m, "focused", res)
     pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
-    _, pix_rms, pix_max = far_group
+    meshes = {}  # cells -> coarse context, built once
     tried = []
-    for cells in LOD_CELL_PIXELS:
-        cctx, _ = coarse_context(ctx, cells * pixel_m)
-        row = {"cell_pixels": cells, "coarse_triangles": cctx.n_emit}
-        tried.append(row)
-        if cctx.n_emit > LOD_MAX_SHARE * ctx.n_emit:
-            row["why"] = f"keeps more than {LOD_MAX_SHARE:.0%} of the triangles"
-            break  # finer cells keep still more
-        serve = coarse_receivers(cctx, p[s])
-        e_c = e_fine.copy()
-        e_c[serve] = _irradiance(cctx, p[s][serve], n[s][serve], np.full(cctx.n_emit, m[0]), "focused", res)
-        ok = e_fine > 1e-9 * max(float(e_fine.max()), 1e-300)
-        d = np.abs(e_c[ok] / e_fine[ok] - 1) if ok.any() else np.zeros(1)
-        d_rms, d_max = float(np.sqrt(np.mean(d ** 2))), float(d.max())
-        combined = float(np.hypot(pix_rms, d_rms))
-        row.update(difference_rms=d_rms, difference_max=d_max, estimate_rms=combined)
-        if combined <= tol:
-            decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
-                        "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit, "resolution": res,
-                        "sampled": len(s), "difference_rms": d_rms, "difference_max": d_max, "tried": tried}
-            note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
-                    f"cells of {cells:g} pixels): its RMS relative difference from the fine mesh on the far "
-                    f"sample at {res}, {d_rms:.3g}, added in quadrature (max: added)")
-            return decision, (cnt, combined, pix_max + d_max), note
+    for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1]:
+        e_fine = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
+        pix_rms, pix_max = _extrapolate(fit, r)
+        share = LOD_MAX_SHARE * res / r  # the coarse mesh at r must cost less than the fine one at res
+        for cells in LOD_CELL_PIXELS:
+            if cells not in meshes:
+                meshes[cells] = coarse_context(ctx, cells * pixel_m)[0]
+            cctx = meshes[cells]
+            row = {"resolution": r, "cell_pixels": cells, "coarse_triangles": cctx.n_emit}
+            tried.append(row)
+            if cctx.n_emit > share * ctx.n_emit:
+                row["why"] = f"keeps more than {share:.0%} of the triangles: too little saved"
+                break  # finer cells keep still more
+            row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine, pix_rms, tol))
+            if row["estimate_rms"] <= tol:
+                decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
+                            "resolution": r, "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit,
+                            "difference_rms": row["difference_rms"], "difference_max": row["difference_max"],
+                            "sampled": len(s), "tried": tried}
+                note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
+                        f"cells of {cells:g} pixels of focused {res}, run at {r}): its RMS relative difference "
+                        f"from the fine mesh on the far sample at {r}, {row['difference_rms']:.3g}, added in "
+                        f"quadrature (max: added)")
+                return decision, r, (cnt, row["estimate_rms"], pix_max + row["difference_max"]), note
     return ({"used": False, "why": "no coarse mesh kept the estimate within the tolerance", "tried": tried},
-            far_group, "")
+            res, far_group, "")
