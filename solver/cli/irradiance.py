@@ -172,10 +172,12 @@ def run(args, console: Console) -> int:
     ctx = build_context(emitter, occluders, args.emitter_patch_size)
     method, res, near_res, estimate, chosen = resolve_accuracy(
         ctx, points, normals, len(occluders), args.method, args.resolution, None, args.tolerance,
-        estimate_error=True)
+        estimate_error=True, lod=True)
+    lod = chosen.get("emitter_lod") or {}  # the emitter's level of detail, decided once for the workers
     kwargs = dict(flux_lm=args.flux_lm, flux_w=args.flux_w, exitance_w_m2=args.exitance_w_m2,
                   occluders=occluders, method=method, resolution=res, near_resolution=near_res,
-                  error_estimate=estimate, emitter_patch_size_m=args.emitter_patch_size)
+                  error_estimate=estimate, emitter_patch_size_m=args.emitter_patch_size,
+                  emitter_lod=lod.get("cell_m") if lod.get("used") else False)
     if args.far_field is not None:  # the explicit override: the photometric distance on spheres
         workers = 1
         result = _forced_far_field(args, emitter, points, normals, occluders)

@@ -291,7 +291,16 @@ LOD_MIN_RECEIVERS = 2 * PILOT_SAMPLES  # fewer far receivers would not repay the
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
-LOD_MAX_SHARE = 0.7  # a coarse mesh keeping more of the fine triangles saves too little to be worth it
+LOD_MAX_SHARE = 0.7  # a coarse mesh that would cost more than this x the fine one saves too little
+# cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
+# set-up, plus the candidate pixels of its box (measured, desk 21 x 21: spiral_2p5_open's coarse mesh
+# of 3,555 triangles with cells of 5.3 pixels at focused 64 cost what its 8,192 fine triangles of
+# 1.7 pixels do at 48, 1.0 ms per receiver: 3555 (1 + 28 / K) = 8192 (1 + 2.9 / K) gives K = 20)
+LOD_PIXEL_COST = 20.0
+
+
+def _pair_cost(triangles: int, side_pixels: float) -> float:
+    return triangles * (1.0 + side_pixels ** 2 / LOD_PIXEL_COST)
 
 
 def pixel_footprint_m(ctx, p, n, res: int) -> float:
@@ -321,8 +330,8 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     The coarse emitter (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel footprint,
     coarsest first) is computed on the pilot's far sample and compared with the fine one at the
     same resolution: the far group's resolution first, then the next of the ladder (whose pixel
-    error is smaller, leaving more room; tried only for a coarse mesh of at most LOD_MAX_SHARE x
-    res / next of the triangles, a cost at least as low as the fine mesh at res). It is kept when
+    error is smaller, leaving more room), each only where its estimated cost (_pair_cost) is at
+    most LOD_MAX_SHARE x the fine mesh's at the far group's resolution. It is kept when
     the pixel error estimate at that resolution and the RMS relative difference, added in
     quadrature (independent errors), stay within tol; the max adds the largest difference. The
     difference contains the pixel noise of both meshes, so it overstates what the coarse mesh
@@ -341,19 +350,22 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
     meshes = {}  # cells -> coarse context, built once
     tried = []
+    fine_side = float(np.sqrt(2.0 * ctx.emit_areas.mean())) / pixel_m  # the fine triangles' side in pixels
     for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1]:
-        e_fine = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
+        e_fine = None
         pix_rms, pix_max = _extrapolate(fit, r)
-        share = LOD_MAX_SHARE * res / r  # the coarse mesh at r must cost less than the fine one at res
         for cells in LOD_CELL_PIXELS:
             if cells not in meshes:
                 meshes[cells] = coarse_context(ctx, cells * pixel_m)[0]
             cctx = meshes[cells]
             row = {"resolution": r, "cell_pixels": cells, "coarse_triangles": cctx.n_emit}
             tried.append(row)
-            if cctx.n_emit > share * ctx.n_emit:
-                row["why"] = f"keeps more than {share:.0%} of the triangles: too little saved"
-                break  # finer cells keep still more
+            share = _pair_cost(cctx.n_emit, cells * r / res) / _pair_cost(ctx.n_emit, fine_side)
+            if share > LOD_MAX_SHARE:
+                row["why"] = f"would cost {share:.0%} of the fine mesh at {res}: too little saved"
+                continue
+            if e_fine is None:
+                e_fine = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
             row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine, pix_rms, tol))
             if row["estimate_rms"] <= tol:
                 decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,

@@ -336,11 +336,9 @@ def _lod_for_run(ctx, cell_m, method, m, keep_matrix, decisions):
     why = lod_refused(ctx, method, m, keep_matrix)
     if why:
         raise SolverError(f"emitter_lod: {why}")
-    cctx, f2c = coarse_context(ctx, float(cell_m))
-    if not isinstance(decisions.get("emitter_lod"), dict) or not decisions["emitter_lod"].get("used"):
-        decisions["emitter_lod"] = {"used": True, "cell_m": float(cell_m), "fine_triangles": ctx.n_emit,
-                                    "coarse_triangles": cctx.n_emit, "how": "given (emitter_lod=)"}
-    return cctx, f2c
+    if "emitter_lod" not in decisions:  # given, not decided here (a float: equal across workers)
+        decisions["emitter_lod_cell_m"] = float(cell_m)
+    return coarse_context(ctx, float(cell_m))
 
 
 def lod_refused(ctx, method, m, keep_matrix=False) -> str:
