@@ -1,6 +1,7 @@
 """The lamp zoo benchmark: auto's error, its estimate, the resolution it chose and its time, per lamp.
 
-Command: .venv/bin/python bench/accuracy.py [--quick] [--lamps a,b,...] (also part of `make bench`
+Command: .venv/bin/python bench/accuracy.py [--quick] [--lamps a,b,...] [--lamps-only] [--out DIR]
+(also part of `make bench`
 when wired). Writes docs/benchmark_zoo.md and docs/benchmark_zoo.json (out/bench-quick/ with --quick).
 
 Per lamp of solver.lamps.ZOO: receivers from 1 cm to 3 m (a desk grid 0.5 m below, points 1 to 3 cm
@@ -98,9 +99,11 @@ def lamp_row(pool, name, quick):
     for tol in TOLERANCES:
         t_all, r = timed(lambda: compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=tol), 1)
         e = r.irradiance / ref - 1
+        lod = r.decisions.get("emitter_lod") or {}
         kw = dict(method=r.method, resolution=r.resolution,
                   near_resolution=r.decisions.get("hemicube_resolution"),
-                  error_estimate={"rms": None, "max": None, "method": "bench"})
+                  error_estimate={"rms": None, "max": None, "method": "bench"},
+                  emitter_lod=lod.get("cell_m") if lod.get("used") else False)
         t1, _ = timed(lambda: compute_irradiance(lamp, p, n, exitance_w_m2=1.0, **kw))
         t2, _ = timed(lambda: split_run(pool, name, p, n, kw))
         est = r.error_estimate
@@ -110,6 +113,8 @@ def lamp_row(pool, name, quick):
             "near_resolution": r.decisions.get("hemicube_resolution"), "true_rms": true,
             "true_max": float(np.abs(e).max()), "est_rms": est["rms"], "est_max": est["max"],
             "ratio": None if not true else est["rms"] / true, "met": true <= tol,
+            "lod": f"{lod['fine_triangles']} -> {lod['coarse_triangles']}" if lod.get("used") else "-",
+            "lod_receivers": int(r.decisions.get("emitter_lod_receivers", 0)),
             "pilot_s": t_all - t1 if t_all > t1 else 0.0, "ms_1": 1000 * t1 / len(p),
             "ms_2": 1000 * t2 / len(p), "true_rms_far": rms(e[~near]), "true_rms_near": rms(e[near])})
         print(name, row["runs"][-1], flush=True)
@@ -199,7 +204,9 @@ def report(data, command):
              "3 m away. Reference: focused 256 / hemicube 512 (near), its RMS change from 128 / 256 "
              "shown ('ref change'; its own error is about a third of that). Relative errors per point "
              "against it. ms/recv: the chosen settings over all receivers, without the pilot (its time "
-             "is the 'pilot s' column), on 1 process and on 2 warm worker processes (half each).", ""]
+             "is the 'pilot s' column), on 1 process and on 2 warm worker processes (half each). "
+             "'emitter LOD': the far receivers saw a clustered coarse emitter of that many triangles "
+             "(solves/accuracy.choose_lod; the error and the estimate include it).", ""]
     rows = []
     for r in data["lamps"]:
         for x in r["runs"]:
@@ -208,10 +215,11 @@ def report(data, command):
                          + (f" / hemicube {x['near_resolution']}" if x["near_resolution"] else ""),
                          pct(x["true_rms"]), pct(x["true_max"]), pct(x["est_rms"]), pct(x["est_max"]),
                          "-" if x["ratio"] is None else f"{x['ratio']:.2f}", "yes" if x["met"] else "NO",
+                         x.get("lod", "-") + (f" ({x['lod_receivers']} recv)" if x.get("lod_receivers") else ""),
                          f"{x['pilot_s']:.2f}", f"{x['ms_1']:.2f}", f"{x['ms_2']:.2f}"])
     lines.append(table(["lamp", "triangles", "receivers", "ref change %", "tolerance", "auto chose",
                         "RMS err %", "max err %", "est RMS %", "est max %", "est / true", "met",
-                        "pilot s", "ms/recv 1 proc", "ms/recv 2 proc"], rows))
+                        "emitter LOD (triangles)", "pilot s", "ms/recv 1 proc", "ms/recv 2 proc"], rows))
     ratios = [x["ratio"] for r in data["lamps"] for x in r["runs"] if x["ratio"] is not None]
     met = [x["met"] for r in data["lamps"] for x in r["runs"]]
     ge = sum(q >= 1 for q in ratios)
@@ -228,10 +236,10 @@ def report(data, command):
                   "points on this process, and (t_1764 - t_441) / 1323 is the marginal cost of one "
                   "receiver, the fixed costs (build_context, pilot, set-up) cancelled. Best of 2 each, "
                   "wall and CPU time (bench/marginal.py; issue 11's target: <= 1 ms).", "",
-                  table(["lamp", "auto chose (desk)", "est RMS %", "marginal ms/recv wall",
+                  table(["lamp", "auto chose (desk)", "emitter LOD", "est RMS %", "marginal ms/recv wall",
                          "marginal ms/recv CPU", "ms/recv at 441 (wall)", "load"],
                         [[r["lamp"], f"{r['desk_marginal']['method']} {r['desk_marginal']['resolution']}",
-                          pct(r["desk_marginal"]["est_rms"]), f"{r['desk_marginal']['ms_wall']:.3f}",
+                          r["desk_marginal"].get("lod", "-"), pct(r["desk_marginal"]["est_rms"]), f"{r['desk_marginal']['ms_wall']:.3f}",
                           f"{r['desk_marginal']['ms_cpu']:.3f}", f"{r['desk_marginal']['ms_wall_441']:.3f}",
                           r["desk_marginal"]["load"].replace("load average ", "").replace(" (1 / 5 / 15 min)", "")]
                          for r in marg]),
@@ -264,12 +272,14 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--lamps", default=None, help="comma-separated zoo names (default: all)")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--lamps-only", action="store_true",
+                    help="only the per-lamp rows (no open/closed, topology and command-line sections)")
     args = ap.parse_args(argv)
     out_dir = args.out or os.path.join(ROOT, "out/bench-quick" if args.quick else "docs")
     os.makedirs(out_dir, exist_ok=True)
     names = args.lamps.split(",") if args.lamps else list(ZOO)
     command = ".venv/bin/python bench/accuracy.py" + (" --quick" if args.quick else "") + \
-        (f" --lamps {args.lamps}" if args.lamps else "")
+        (f" --lamps {args.lamps}" if args.lamps else "") + (" --lamps-only" if args.lamps_only else "")
     git = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                          text=True).stdout.strip()
     data = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
@@ -278,12 +288,13 @@ def main(argv=None):
         pool.map(_ff, [(names[0], *desk_grid_points(nx=1, ny=1), dict(method="focused", resolution=8))] * 2)
         for name in names:
             data["lamps"].append(lamp_row(pool, name, args.quick))
-    data["load_oc"] = load()
-    data["open_closed"] = open_vs_closed(args.quick)
-    data["load_topo"] = load()
-    data["topology"] = topology_times()
-    data["load_cli"] = load()
-    data["cli"] = cli_fixed_cost()
+    if not args.lamps_only:
+        data["load_oc"] = load()
+        data["open_closed"] = open_vs_closed(args.quick)
+        data["load_topo"] = load()
+        data["topology"] = topology_times()
+        data["load_cli"] = load()
+        data["cli"] = cli_fixed_cost()
     data["load_end"] = load()
     with open(os.path.join(out_dir, "benchmark_zoo.json"), "w") as f:
         json.dump(data, f, indent=1)
