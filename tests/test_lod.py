@@ -92,14 +92,14 @@ def reference(lamp, p, n):
 
 
 def test_lod_on_a_fine_lamp_is_measured_within_the_tolerance():
-    """spiral_3t_p22_open_fine (19,488 triangles) over a 9 x 9 desk 0.5 m below and 3 receivers near
+    """spiral_3t_p22_open_fine (19,488 triangles) over a 10 x 11 desk 0.5 m below and 3 receivers near
     the lamp, auto at 0.005: the far receivers get a coarse mesh (decided and reported), the near
     ones the fine mesh (the same hemicube answer as without LOD, to rounding). Against the fine
     mesh at focused 256 (its change from 128 < 0.1 %, so its own error is ~0.04 %) on every third
     desk point: the true RMS error is within the tolerance, the estimate bounds it (>= 1x, <= 3x),
     and the LOD run differs from the run without LOD by no more than the estimate."""
     lamp = ZOO["spiral_3t_p22_open_fine"]()
-    p, n = desk_grid_points(nx=9, ny=9)
+    p, n = desk_grid_points(nx=10, ny=11)
     ctx = build_context(lamp)
     dirs = np.array([[1.0, 0, 0], [0, -0.6, -0.8], [-0.7, 0.7, 0.1]])
     dirs /= np.linalg.norm(dirs, axis=1)[:, None]
@@ -109,13 +109,13 @@ def test_lod_on_a_fine_lamp_is_measured_within_the_tolerance():
     off = compute_irradiance(lamp, pts, nrm, exitance_w_m2=1.0, tolerance=0.005, emitter_lod=False)
     lod = on.decisions["emitter_lod"]
     assert lod["used"] and lod["coarse_triangles"] < 0.5 * lod["fine_triangles"] == 0.5 * 19488
-    assert on.decisions["emitter_lod_receivers"] == 81 and on.decisions["hemicube_receivers"] == 3
+    assert on.decisions["emitter_lod_receivers"] == 110 and on.decisions["hemicube_receivers"] == 3
     assert "emitter level of detail" in on.error_estimate["method"]
     assert "emitter_lod" not in off.decisions
-    assert np.abs(on.irradiance[81:] / off.irradiance[81:] - 1).max() < 1e-12  # near: the fine mesh
-    d = on.irradiance[:81] / off.irradiance[:81] - 1
+    assert np.abs(on.irradiance[110:] / off.irradiance[110:] - 1).max() < 1e-12  # near: the fine mesh
+    d = on.irradiance[:110] / off.irradiance[:110] - 1
     assert 0 < np.sqrt(np.mean(d ** 2)) <= on.error_estimate["rms"]
-    k = slice(0, 81, 3)
+    k = slice(0, 110, 3)
     ref, change = reference(lamp, p[k], n[k])
     assert change < 0.001
     true = float(np.sqrt(np.mean((on.irradiance[k] / ref - 1) ** 2)))
@@ -127,7 +127,7 @@ def test_lod_on_a_fine_lamp_is_measured_within_the_tolerance():
 
 
 def test_small_lamps_hand_settings_and_non_uniform_emitters_keep_the_fine_mesh():
-    p, n = desk_grid_points(nx=9, ny=9)
+    p, n = desk_grid_points(nx=10, ny=11)
     small = compute_irradiance(ZOO["stick_2u_open_coarse"](), p, n, exitance_w_m2=1.0, tolerance=0.005)
     assert small.decisions["emitter_lod"]["used"] is False and "triangles" in small.decisions["emitter_lod"]["why"]
     lamp = ZOO["spiral_2p5"]()
@@ -139,7 +139,7 @@ def test_small_lamps_hand_settings_and_non_uniform_emitters_keep_the_fine_mesh()
     uneven = compute_irradiance(lamp, p, n, patch_exitance=m, tolerance=0.005)
     assert uneven.decisions["emitter_lod"]["used"] is False and "uniform" in uneven.decisions["emitter_lod"]["why"]
     matrix = compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=0.005, keep_matrix=True)
-    assert "emitter_lod" not in matrix.decisions and matrix.matrix.shape == (81, len(lamp.triangles))
+    assert "emitter_lod" not in matrix.decisions and matrix.matrix.shape == (110, len(lamp.triangles))
     with pytest.raises(SolverError, match="emitter_lod"):
         compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="hemicube", resolution=64, emitter_lod=0.003)
     with pytest.raises(SolverError, match="emitter_lod"):

@@ -285,13 +285,13 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
 # the emitter's level of detail (formfactors/lod.py), decided on the pilot's far receivers
 
 LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
-LOD_MIN_RECEIVERS = 2 * PILOT_SAMPLES  # fewer far receivers would not repay the trials (~30-60 ms each)
+LOD_MIN_RECEIVERS = 100  # fewer far receivers would not repay the trials (80-150 ms measured, against 0.2-1 ms saved per receiver)
 # cell sides tried, in pixels of the far group's focused view at the lamp (the smallest footprint over
 # the sample), coarsest first, at that resolution and then at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
-LOD_MAX_SHARE = 0.7  # a coarse mesh that would cost more than this x the fine one saves too little
+LOD_MAX_SHARE = 0.8  # a coarse mesh that would cost more than this x the fine one saves too little
 # cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
 # set-up, plus the candidate pixels of its box (measured, desk 21 x 21: spiral_2p5_open's coarse mesh
 # of 3,555 triangles with cells of 5.3 pixels at focused 64 cost what its 8,192 fine triangles of
