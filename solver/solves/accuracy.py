@@ -292,6 +292,7 @@ LOD_MIN_RECEIVERS = 100  # fewer far receivers would not repay the trials (80-15
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
 LOD_MAX_SHARE = 0.8  # a coarse mesh that would cost more than this x the fine one saves too little
+LOD_MAX_TRIALS = 4  # trials on the sample at most (each 20-60 ms on 32 receivers)
 # cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
 # set-up, plus the candidate pixels of its box (measured, desk 21 x 21: spiral_2p5_open's coarse mesh
 # of 3,555 triangles with cells of 5.3 pixels at focused 64 cost what its 8,192 fine triangles of
@@ -327,11 +328,12 @@ def _lod_trial(ctx, cctx, p, n, m, s, res, e_fine, pix_rms, tol):
 def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     """(decision, far resolution, (count, rms, max) of the far group, note for the estimate).
 
-    The coarse emitter (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel footprint,
-    coarsest first) is computed on the pilot's far sample and compared with the fine one at the
-    same resolution: the far group's resolution first, then the next of the ladder (whose pixel
-    error is smaller, leaving more room), each only where its estimated cost (_pair_cost) is at
-    most LOD_MAX_SHARE x the fine mesh's at the far group's resolution. It is kept when
+    Candidates: the coarse emitters (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel
+    footprint) at the far group's resolution and at the next of the ladder (whose smaller pixel
+    error leaves more room), cheapest first by their estimated cost (_pair_cost), those of at most
+    LOD_MAX_SHARE x the fine mesh's cost at the far group's resolution, at most LOD_MAX_TRIALS of
+    them. Each is computed on the pilot's far sample and compared with the fine mesh at the same
+    resolution; the first kept wins. It is kept when
     the pixel error estimate at that resolution and the RMS relative difference, added in
     quadrature (independent errors), stay within tol; the max adds the largest difference. The
     difference contains the pixel noise of both meshes, so it overstates what the coarse mesh
@@ -348,34 +350,36 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     from .direct import coarse_context
     s = fit["sample"]
     pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
-    meshes = {}  # cells -> coarse context, built once
-    tried = []
     fine_side = float(np.sqrt(2.0 * ctx.emit_areas.mean())) / pixel_m  # the fine triangles' side in pixels
-    for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1]:
-        e_fine = None
+    fine_cost = _pair_cost(ctx.n_emit, fine_side)
+    meshes = {cells: coarse_context(ctx, cells * pixel_m)[0] for cells in LOD_CELL_PIXELS}
+    # every (resolution, cells) candidate by its estimated cost, cheapest first
+    cands = sorted((_pair_cost(meshes[c].n_emit, c * r / res) / fine_cost, r, c)
+                   for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1] for c in LOD_CELL_PIXELS)
+    tried, e_fine = [], {}
+    for share, r, cells in cands:
+        cctx = meshes[cells]
+        row = {"resolution": r, "cell_pixels": cells, "coarse_triangles": cctx.n_emit, "cost_share": share}
+        tried.append(row)
+        if share > LOD_MAX_SHARE:
+            row["why"] = f"would cost {share:.0%} of the fine mesh at {res}: too little saved"
+            break  # the rest cost more still
+        if len([t for t in tried if "estimate_rms" in t]) >= LOD_MAX_TRIALS:
+            row["why"] = f"{LOD_MAX_TRIALS} trials made"
+            break
+        if r not in e_fine:
+            e_fine[r] = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
         pix_rms, pix_max = _extrapolate(fit, r)
-        for cells in LOD_CELL_PIXELS:
-            if cells not in meshes:
-                meshes[cells] = coarse_context(ctx, cells * pixel_m)[0]
-            cctx = meshes[cells]
-            row = {"resolution": r, "cell_pixels": cells, "coarse_triangles": cctx.n_emit}
-            tried.append(row)
-            share = _pair_cost(cctx.n_emit, cells * r / res) / _pair_cost(ctx.n_emit, fine_side)
-            if share > LOD_MAX_SHARE:
-                row["why"] = f"would cost {share:.0%} of the fine mesh at {res}: too little saved"
-                continue
-            if e_fine is None:
-                e_fine = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
-            row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine, pix_rms, tol))
-            if row["estimate_rms"] <= tol:
-                decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
-                            "resolution": r, "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit,
-                            "difference_rms": row["difference_rms"], "difference_max": row["difference_max"],
-                            "sampled": len(s), "tried": tried}
-                note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
-                        f"cells of {cells:g} pixels of focused {res}, run at {r}): its RMS relative difference "
-                        f"from the fine mesh on the far sample at {r}, {row['difference_rms']:.3g}, added in "
-                        f"quadrature (max: added)")
-                return decision, r, (cnt, row["estimate_rms"], pix_max + row["difference_max"]), note
+        row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine[r], pix_rms, tol))
+        if row["estimate_rms"] <= tol:
+            decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
+                        "resolution": r, "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit,
+                        "difference_rms": row["difference_rms"], "difference_max": row["difference_max"],
+                        "sampled": len(s), "tried": tried}
+            note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
+                    f"cells of {cells:g} pixels of focused {res}, run at {r}): its RMS relative difference "
+                    f"from the fine mesh on the far sample at {r}, {row['difference_rms']:.3g}, added in "
+                    f"quadrature (max: added)")
+            return decision, r, (cnt, row["estimate_rms"], pix_max + row["difference_max"]), note
     return ({"used": False, "why": "no coarse mesh kept the estimate within the tolerance", "tried": tried},
             res, far_group, "")
