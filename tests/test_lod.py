@@ -144,3 +144,35 @@ def test_small_lamps_hand_settings_and_non_uniform_emitters_keep_the_fine_mesh()
         compute_irradiance(lamp, p, n, exitance_w_m2=1.0, method="hemicube", resolution=64, emitter_lod=0.003)
     with pytest.raises(SolverError, match="emitter_lod"):
         compute_irradiance(lamp, p, n, exitance_w_m2=1.0, emitter_lod=-1.0)
+
+
+def test_the_command_line_decides_once_and_its_workers_replay_it(tmp_path):
+    """`irradiance --workers 2` on the fine lamp (written with 9 decimals, so the mesh is the same to
+    1e-9 m): the parent decides the level of detail, both workers use it (their receivers summed in
+    emitter_lod_receivers) and the answers are the API's, decided the same way, to 1e-6 relative
+    (the written mesh's rounding moves the answers by ~1e-8)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    from solver.formats.meshio import write_obj
+    root = Path(__file__).resolve().parents[1]
+    lamp = ZOO["spiral_3t_p22_open_fine"]()
+    write_obj(tmp_path / "lamp.obj", lamp, decimals=9)
+    p, n = desk_grid_points(nx=10, ny=11)
+    rows = "\n".join(",".join(f"{x:.9f}" for x in (*a, *b)) for a, b in zip(p, n))
+    (tmp_path / "pts.csv").write_text("x,y,z,nx,ny,nz\n" + rows + "\n")
+    proc = subprocess.run([sys.executable, "-m", "solver", "irradiance", "--emitter", "lamp.obj", "--flux-lm", "900",
+                           "--receivers", "pts.csv", "--out", "r.csv", "--json", "s.json", "--workers", "2",
+                           "--no-far-field", "--quiet"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": str(root)})
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / "s.json").read_text())
+    assert doc["workers"] == 2
+    lod = doc["decisions"]["emitter_lod"]
+    assert lod["used"] and doc["decisions"]["emitter_lod_receivers"] == 110
+    got = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)[:, 6]
+    api = compute_irradiance(lamp, p, n, flux_lm=900.0, tolerance=0.005)
+    assert api.decisions["emitter_lod"]["coarse_triangles"] == lod["coarse_triangles"]
+    assert np.abs(got / api.irradiance - 1).max() < 1e-6

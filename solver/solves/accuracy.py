@@ -291,17 +291,22 @@ LOD_MIN_RECEIVERS = 100  # fewer far receivers would not repay the trials (80-15
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
-LOD_MAX_SHARE = 0.8  # a coarse mesh that would cost more than this x the fine one saves too little
+LOD_MAX_SHARE = 0.85  # a coarse mesh that would cost more than this x the fine one saves too little
 LOD_MAX_TRIALS = 4  # trials on the sample at most (each 20-60 ms on 32 receivers)
 # cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
-# set-up, plus the candidate pixels of its box (measured, desk 21 x 21: spiral_2p5_open's coarse mesh
-# of 3,555 triangles with cells of 5.3 pixels at focused 64 cost what its 8,192 fine triangles of
-# 1.7 pixels do at 48, 1.0 ms per receiver: 3555 (1 + 28 / K) = 8192 (1 + 2.9 / K) gives K = 20)
-LOD_PIXEL_COST = 20.0
+# set-up, plus the candidate pixels of its box. Measured marginal cost of a coarse mesh over the fine
+# one (bench/marginal.py, desk 21 x 21, with and without, load ~3) and the model at K = 6:
+# spiral_2p5_open 4 pixels at 64 1.05 (0.88), stick_4u_open_fine 3 pixels at 64 0.62 (0.67) and 2 at
+# 48 0.80 (0.83), spiral_3t_p22_open_fine 3 at 48 0.50 (0.43), spiral_2p5 3 at 48 0.75 (0.71),
+# spiral_3t_p26 3 at 48 0.83 (0.66); K = 4 fits as well on average but ranks the stick's two wrongly
+LOD_PIXEL_COST = 6.0
 
 
-def _pair_cost(triangles: int, side_pixels: float) -> float:
-    return triangles * (1.0 + side_pixels ** 2 / LOD_PIXEL_COST)
+def _pair_cost(ctx, pixel_m: float) -> float:
+    """Relative cost of a focused view of ctx's emitter with pixels of pixel_m at the lamp: its
+    triangles times 1 + s^2 / LOD_PIXEL_COST, s = sqrt(2 x mean area) / pixel_m (their side in pixels)."""
+    side = float(np.sqrt(2.0 * ctx.emit_areas.mean())) / pixel_m
+    return ctx.n_emit * (1.0 + side * side / LOD_PIXEL_COST)
 
 
 def pixel_footprint_m(ctx, p, n, res: int) -> float:
@@ -350,11 +355,10 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     from .direct import coarse_context
     s = fit["sample"]
     pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
-    fine_side = float(np.sqrt(2.0 * ctx.emit_areas.mean())) / pixel_m  # the fine triangles' side in pixels
-    fine_cost = _pair_cost(ctx.n_emit, fine_side)
     meshes = {cells: coarse_context(ctx, cells * pixel_m)[0] for cells in LOD_CELL_PIXELS}
+    fine_cost = _pair_cost(ctx, pixel_m)
     # every (resolution, cells) candidate by its estimated cost, cheapest first
-    cands = sorted((_pair_cost(meshes[c].n_emit, c * r / res) / fine_cost, r, c)
+    cands = sorted((_pair_cost(meshes[c], pixel_m * res / r) / fine_cost, r, c)
                    for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1] for c in LOD_CELL_PIXELS)
     tried, e_fine = [], {}
     for share, r, cells in cands:
