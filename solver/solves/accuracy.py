@@ -287,10 +287,15 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
 LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
 LOD_MIN_RECEIVERS = 100  # fewer far receivers would not repay the trials (80-150 ms measured, against 0.2-1 ms saved per receiver)
 # cell sides tried, in pixels of the far group's focused view at the lamp (the smallest footprint over
-# the sample), coarsest first, at that resolution and then at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
+# the sample; see LOD_CELL_RESOLUTION), at that resolution and at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
 # difference from the fine mesh (which itself is 0.26 % from the reference)
 LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
+# the cells are counted in pixels of focused LOD_CELL_RESOLUTION when the far group's resolution is
+# coarser (a looser tolerance): counted in pixels of focused 32, 4-pixel cells were half a tube wide and
+# the sample's difference understated what they changed (spiral_2p5_side at 0.02: 1,420 triangles,
+# 1.88 % true RMS error against 1.67 % estimated; bench/accuracy.py)
+LOD_CELL_RESOLUTION = 48
 LOD_MAX_SHARE = 0.85  # a coarse mesh that would cost more than this x the fine one saves too little
 LOD_MAX_TRIALS = 4  # trials on the sample at most (each 20-60 ms on 32 receivers)
 # cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
@@ -355,7 +360,8 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
     from .direct import coarse_context
     s = fit["sample"]
     pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
-    meshes = {cells: coarse_context(ctx, cells * pixel_m)[0] for cells in LOD_CELL_PIXELS}
+    cell_unit = pixel_m * res / max(res, LOD_CELL_RESOLUTION)  # a pixel of focused 48, or of res if finer
+    meshes = {cells: coarse_context(ctx, cells * cell_unit)[0] for cells in LOD_CELL_PIXELS}
     fine_cost = _pair_cost(ctx, pixel_m)
     # every (resolution, cells) candidate by its estimated cost, cheapest first
     cands = sorted((_pair_cost(meshes[c], pixel_m * res / r) / fine_cost, r, c)
@@ -376,12 +382,12 @@ def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
         pix_rms, pix_max = _extrapolate(fit, r)
         row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine[r], pix_rms, tol))
         if row["estimate_rms"] <= tol:
-            decision = {"used": True, "cell_m": cells * pixel_m, "cell_pixels": cells, "pixel_m": pixel_m,
+            decision = {"used": True, "cell_m": cells * cell_unit, "cell_pixels": cells, "pixel_m": cell_unit,
                         "resolution": r, "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit,
                         "difference_rms": row["difference_rms"], "difference_max": row["difference_max"],
                         "sampled": len(s), "tried": tried}
             note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
-                    f"cells of {cells:g} pixels of focused {res}, run at {r}): its RMS relative difference "
+                    f"cells of {cells:g} pixels of focused {max(res, LOD_CELL_RESOLUTION)}, run at {r}): its RMS relative difference "
                     f"from the fine mesh on the far sample at {r}, {row['difference_rms']:.3g}, added in "
                     f"quadrature (max: added)")
             return decision, r, (cnt, row["estimate_rms"], pix_max + row["difference_max"]), note
