@@ -18,6 +18,11 @@ The estimate is conservative by construction: it treats the error as systematic 
 random between resolutions would make the finest difference larger than the finest error, not
 smaller), so it sits between 1x and about 1.7x the true RMS error, before the spread of the sample.
 
+The emitter's level of detail (choose_lod, with emitter_lod=True): a clustered coarse emitter
+(formfactors/lod.py) for the far receivers, kept only when the far group's estimate, with the coarse
+mesh's measured difference from the fine one on the pilot's sample added in quadrature, stays
+within the tolerance; that difference is then part of the estimate.
+
 Public: choose_resolution(ctx, points, normals, tolerance) -> (method, resolution, error_estimate,
 decisions) for the commands; estimate_error(...) for a method and resolution fixed by hand.
 Points are in world coordinates (as given to compute_irradiance), ctx from direct.build_context.
