@@ -290,7 +290,10 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
 # the emitter's level of detail (formfactors/lod.py), decided on the pilot's far receivers
 
 LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
-LOD_MIN_RECEIVERS = 100  # fewer far receivers would not repay the trials (80-150 ms measured, against 0.2-1 ms saved per receiver)
+# fewer far receivers: no trials. The trials add 100 ms (the spiral) to 220 ms (stick_4u_open_fine) to
+# the pilot's 60-100 ms (desk 21 x 21, measured) and save 0.2 to 1 ms per far receiver, so they repay
+# themselves in the total time from a few hundred receivers on; below, only the marginal cost gains
+LOD_MIN_RECEIVERS = 100
 # cell sides tried, in pixels of the far group's focused view at the lamp (the smallest footprint over
 # the sample; see LOD_CELL_RESOLUTION), at that resolution and at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
 # leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
