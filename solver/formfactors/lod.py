@@ -10,15 +10,16 @@ the area-weighted squared distances to the planes of the cluster's triangles (th
 metric of Garland & Heckbert 1997, as Lindstrom 2000 uses it for clustering), solved only in the
 quadric's well-conditioned directions around the cluster's mean vertex and clamped to the cell:
 on a tube it lies on the surface where the tangent planes meet, where the mean vertex would lie
-inside the curve and shrink the tube (measured: spiral_3t_p22_open_fine, desk 11 x 11, focused 48,
-cells of 2.5 pixels: mean -0.58 % against the fine mesh, +0.15 % with the quadric point).
+inside the curve and shrink the tube (measured without the normal classes: spiral_3t_p22_open_fine,
+desk 11 x 11, focused 48, cells of 2.5 mm, about 2.3 pixels: mean error against focused 256 on the
+fine mesh -0.58 % with the mean vertex, +0.15 % with the quadric point, as the fine mesh's own).
 
 Exitance: a receiver sees M times the emitting surface it projects, so the coarse triangles get the
 fine lamp's exitance M = flux / fine area. The coarse surface lies within a cell of the fine one and
 so projects the same area to within the cell's share of the silhouette: it sends the fine lamp's
 flux to the outside. Its own area is not the fine area (folds and slivers inside the cells add area
-no receiver sees: +3 % at 2.5 pixels), which is why flux / coarse area would be wrong (-2.6 %
-measured). Whether the coarse mesh is good enough for a run is measured, not assumed:
+no receiver sees: +3 % in the run above), which is why flux / coarse area would be wrong (-2.6 %
+there; 1.5 % RMS from the fine answer in tests/test_lod.py, cells of 3 pixels). Whether the coarse mesh is good enough for a run is measured, not assumed:
 solves/accuracy.py compares it with the fine mesh on the pilot's receivers.
 """
 from __future__ import annotations
