@@ -18,6 +18,11 @@ The estimate is conservative by construction: it treats the error as systematic 
 random between resolutions would make the finest difference larger than the finest error, not
 smaller), so it sits between 1x and about 1.7x the true RMS error, before the spread of the sample.
 
+The emitter's level of detail (choose_lod, with emitter_lod=True): a clustered coarse emitter
+(formfactors/lod.py) for the far receivers, kept only when the far group's estimate, with the coarse
+mesh's measured difference from the fine one on the pilot's sample added in quadrature, stays
+within the tolerance; that difference is then part of the estimate.
+
 Public: choose_resolution(ctx, points, normals, tolerance) -> (method, resolution, error_estimate,
 decisions) for the commands; estimate_error(...) for a method and resolution fixed by hand.
 Points are in world coordinates (as given to compute_irradiance), ctx from direct.build_context.
@@ -118,9 +123,11 @@ def _ladder(view: str):
 
 
 def _pilot(ctx, p, n, m, view, target):
-    """Pilot at N/2 and N, N the first ladder resolution >= target (and >= PILOT_MIN_TOP)."""
+    """Pilot at N/2 and N, N the first ladder resolution >= target (and >= PILOT_MIN_TOP); the
+    fit keeps the sample's values at N (e, e_res) for choose_lod."""
     top = next((r for r in _ladder(view) if r >= max(target, PILOT_MIN_TOP[view])), _ladder(view)[-1])
-    return _fit(_irradiance(ctx, p, n, m, view, top // 2), _irradiance(ctx, p, n, m, view, top), top)
+    e_top = _irradiance(ctx, p, n, m, view, top)
+    return {**_fit(_irradiance(ctx, p, n, m, view, top // 2), e_top, top), "e": e_top, "e_res": top}
 
 
 def _extrapolate(fit: dict, res: int) -> tuple[float, float]:
@@ -177,6 +184,7 @@ def _group_fits(ctx, p, n, m, groups: dict, tol=None) -> dict:
         res = _cheapest(fit, view, tol)
         if res > fit["top"]:
             fit, res = _refine(ctx, p[s], n[s], m, view, tol, fit)
+        fit["sample"] = s
         out[name] = (view, len(idx), len(s), fit, res)
     return out
 
@@ -202,13 +210,14 @@ def _exact(ctx, n_occluders: int) -> bool:
 
 
 def choose_resolution(ctx, points, normals, tolerance=DEFAULT_TOLERANCE, *, n_occluders: int = 0,
-                      exitance=None, method: str = "auto"):
+                      exitance=None, method: str = "auto", emitter_lod: bool = False):
     """(method, resolution, error_estimate, decisions) meeting a relative RMS error `tolerance`.
 
     method 'auto' (analytic when the lamp cannot shadow itself and nothing occludes it, else focused
     with hemicubes near the lamp), 'focused' or 'hemicube'. decisions['hemicube_resolution'] is the
     resolution of the near receivers' hemicubes (pass it to compute_irradiance as near_resolution).
-    exitance: per emitter patch (default uniform; only the ratio matters).
+    exitance: per emitter patch (default uniform; only the ratio matters). emitter_lod: also decide
+    the emitter's level of detail for the far receivers (choose_lod): decisions['emitter_lod'].
     """
     tol = check_tolerance(tolerance)
     p, n = np.asarray(points, float) - ctx.offset, np.asarray(normals, float)
@@ -230,7 +239,12 @@ def choose_resolution(ctx, points, normals, tolerance=DEFAULT_TOLERANCE, *, n_oc
         per_group[name] = (cnt, *_extrapolate(fit, res))
         if per_group[name][1] > tol:
             decisions[f"{name}_tolerance_not_met"] = f"the ladder ends at {res}"
-    estimate = _combine(per_group, len(p), _how(fits))
+    how = _how(fits)
+    if emitter_lod and method != "hemicube" and "far" in fits:
+        decisions["emitter_lod"], chosen["far"], per_group["far"], note = choose_lod(
+            ctx, p, n, m, fits["far"], per_group["far"], tol)
+        how += note
+    estimate = _combine(per_group, len(p), how)
     if method == "hemicube":
         res, near_res = chosen["near"], None
     else:
@@ -270,3 +284,120 @@ def estimate_error(ctx, points, normals, method: str, resolution: int, near_reso
         how += ("; for hybrid the focused / hemicube pilot is an upper bound only where hybrid converges "
                 "at least as fast (it does not on the 3U lamp at low resolution: docs/benchmark.md)")
     return _combine(per_group, len(p), how)
+
+
+# ---------------------------------------------------------------------------------------------
+# the emitter's level of detail (formfactors/lod.py), decided on the pilot's far receivers
+
+LOD_MIN_TRIANGLES = 6000  # fewer emitter triangles: the fine mesh is cheap enough (marginal 0.5-0.8 ms)
+# fewer far receivers: no trials. The trials add 100 ms (the spiral) to 220 ms (stick_4u_open_fine) to
+# the pilot's 60-100 ms (desk 21 x 21, measured) and save 0.2 to 1 ms per far receiver, so they repay
+# themselves in the total time from a few hundred receivers on; below, only the marginal cost gains
+LOD_MIN_RECEIVERS = 100
+# cell sides tried, in pixels of the far group's focused view at the lamp (the smallest footprint over
+# the sample; see LOD_CELL_RESOLUTION), at that resolution and at the next of the ladder: measured on the zoo's fine lamps (desk 11 x 11, focused 48), cells of 2, 3, 4 pixels
+# leave 62 %, 37 %, 25 % of spiral_3t_p22_open_fine's 19,488 triangles at 0.15 %, 0.24 %, 0.29 % RMS
+# difference from the fine mesh (which itself is 0.26 % from the reference)
+LOD_CELL_PIXELS = (4.0, 3.0, 2.0)
+# the cells are counted in pixels of focused LOD_CELL_RESOLUTION when the far group's resolution is
+# coarser (a looser tolerance): counted in pixels of focused 32, 4-pixel cells were half a tube wide and
+# the sample's difference understated what they changed (spiral_2p5_side at 0.02: 1,420 triangles,
+# 1.88 % true RMS error against 1.67 % estimated; bench/accuracy.py)
+LOD_CELL_RESOLUTION = 48
+LOD_MAX_SHARE = 0.85  # a coarse mesh that would cost more than this x the fine one saves too little
+LOD_MAX_TRIALS = 4  # trials on the sample at most (each 20-60 ms on 32 receivers)
+# cost of a (receiver, triangle) pair ~ 1 + s^2 / LOD_PIXEL_COST, s the triangle's side in pixels: the
+# set-up, plus the candidate pixels of its box. Measured marginal cost of a coarse mesh over the fine
+# one (bench/marginal.py, desk 21 x 21, with and without, load ~3) and the model at K = 6:
+# spiral_2p5_open 4 pixels at 64 1.05 (0.88), stick_4u_open_fine 3 pixels at 64 0.62 (0.67) and 2 at
+# 48 0.80 (0.83), spiral_3t_p22_open_fine 3 at 48 0.50 (0.43), spiral_2p5 3 at 48 0.75 (0.71),
+# spiral_3t_p26 3 at 48 0.83 (0.66); K = 4 fits as well on average but ranks the stick's two wrongly
+LOD_PIXEL_COST = 6.0
+
+
+def _pair_cost(ctx, pixel_m: float) -> float:
+    """Relative cost of a focused view of ctx's emitter with pixels of pixel_m at the lamp: its
+    triangles times 1 + s^2 / LOD_PIXEL_COST, s = sqrt(2 x mean area) / pixel_m (their side in pixels)."""
+    side = float(np.sqrt(2.0 * ctx.emit_areas.mean())) / pixel_m
+    return ctx.n_emit * (1.0 + side * side / LOD_PIXEL_COST)
+
+
+def pixel_footprint_m(ctx, p, n, res: int) -> float:
+    """The smallest world size (m) of a focused-view pixel at the lamp's centre over receivers p."""
+    from ..formfactors.views import focused_views
+    views, _, _ = focused_views(p, n, ctx.centre, ctx.all_vertices[:ctx.n_emit_vertices],
+                                ctx.n_emit_vertices, res)
+    return float((views.dx * np.linalg.norm(p - ctx.centre, axis=1)).min())
+
+
+def _lod_trial(ctx, cctx, p, n, m, s, res, e_fine, pix_rms, tol):
+    """The coarse emitter cctx tried on the far sample s at resolution res (choose_lod): its RMS and
+    max relative difference from the fine mesh's e_fine and the combined estimate."""
+    from .direct import coarse_receivers
+    serve = coarse_receivers(cctx, p[s])
+    e_c = e_fine.copy()
+    e_c[serve] = _irradiance(cctx, p[s][serve], n[s][serve], np.full(cctx.n_emit, m[0]), "focused", res)
+    ok = e_fine > 1e-9 * max(float(e_fine.max()), 1e-300)
+    d = np.abs(e_c[ok] / e_fine[ok] - 1) if ok.any() else np.zeros(1)
+    d_rms = float(np.sqrt(np.mean(d ** 2)))
+    return {"difference_rms": d_rms, "difference_max": float(d.max()), "estimate_rms": float(np.hypot(pix_rms, d_rms))}
+
+
+def choose_lod(ctx, p, n, m, far_fit, far_group, tol):
+    """(decision, far resolution, (count, rms, max) of the far group, note for the estimate).
+
+    Candidates: the coarse emitters (direct.coarse_context on cells of LOD_CELL_PIXELS x the pixel
+    footprint) at the far group's resolution and at the next of the ladder (whose smaller pixel
+    error leaves more room), cheapest first by their estimated cost (_pair_cost), those of at most
+    LOD_MAX_SHARE x the fine mesh's cost at the far group's resolution, at most LOD_MAX_TRIALS of
+    them. Each is computed on the pilot's far sample and compared with the fine mesh at the same
+    resolution; the first kept wins. It is kept when
+    the pixel error estimate at that resolution and the RMS relative difference, added in
+    quadrature (independent errors), stay within tol; the max adds the largest difference. The
+    difference contains the pixel noise of both meshes, so it overstates what the coarse mesh
+    changes: the estimate stays an upper bound."""
+    from .direct import lod_refused
+    view, cnt, k, fit, res = far_fit
+    why = lod_refused(ctx, "focused", m)
+    if not why and ctx.n_emit < LOD_MIN_TRIANGLES:
+        why = f"{ctx.n_emit} emitter triangles (< {LOD_MIN_TRIANGLES}): the fine mesh is cheap enough"
+    if not why and cnt < LOD_MIN_RECEIVERS:
+        why = f"{cnt} far receivers (< {LOD_MIN_RECEIVERS}): the trials would not pay for themselves"
+    if why:
+        return {"used": False, "why": why}, res, far_group, ""
+    from .direct import coarse_context
+    s = fit["sample"]
+    pixel_m = pixel_footprint_m(ctx, p[s], n[s], res)
+    cell_unit = pixel_m * res / max(res, LOD_CELL_RESOLUTION)  # a pixel of focused 48, or of res if finer
+    meshes = {cells: coarse_context(ctx, cells * cell_unit)[0] for cells in LOD_CELL_PIXELS}
+    fine_cost = _pair_cost(ctx, pixel_m)
+    # every (resolution, cells) candidate by its estimated cost, cheapest first
+    cands = sorted((_pair_cost(meshes[c], pixel_m * res / r) / fine_cost, r, c)
+                   for r in [res] + [x for x in FOCUSED_LADDER if x > res][:1] for c in LOD_CELL_PIXELS)
+    tried, e_fine = [], {}
+    for share, r, cells in cands:
+        cctx = meshes[cells]
+        row = {"resolution": r, "cell_pixels": cells, "coarse_triangles": cctx.n_emit, "cost_share": share}
+        tried.append(row)
+        if share > LOD_MAX_SHARE:
+            row["why"] = f"would cost {share:.0%} of the fine mesh at {res}: too little saved"
+            break  # the rest cost more still
+        if len([t for t in tried if "estimate_rms" in t]) >= LOD_MAX_TRIALS:
+            row["why"] = f"{LOD_MAX_TRIALS} trials made"
+            break
+        if r not in e_fine:
+            e_fine[r] = fit["e"] if fit.get("e_res") == r else _irradiance(ctx, p[s], n[s], m, "focused", r)
+        pix_rms, pix_max = _extrapolate(fit, r)
+        row.update(_lod_trial(ctx, cctx, p, n, m, s, r, e_fine[r], pix_rms, tol))
+        if row["estimate_rms"] <= tol:
+            decision = {"used": True, "cell_m": cells * cell_unit, "cell_pixels": cells, "pixel_m": cell_unit,
+                        "resolution": r, "fine_triangles": ctx.n_emit, "coarse_triangles": cctx.n_emit,
+                        "difference_rms": row["difference_rms"], "difference_max": row["difference_max"],
+                        "sampled": len(s), "tried": tried}
+            note = (f"; emitter level of detail on the far receivers ({ctx.n_emit} -> {cctx.n_emit} triangles, "
+                    f"cells of {cells:g} pixels of focused {max(res, LOD_CELL_RESOLUTION)}, run at {r}): its RMS relative difference "
+                    f"from the fine mesh on the far sample at {r}, {row['difference_rms']:.3g}, added in "
+                    f"quadrature (max: added)")
+            return decision, r, (cnt, row["estimate_rms"], pix_max + row["difference_max"]), note
+    return ({"used": False, "why": "no coarse mesh kept the estimate within the tolerance", "tried": tried},
+            res, far_group, "")
