@@ -11,10 +11,20 @@ ed. section 14.5): at every vertex (x itself, then each diffuse bounce) one poin
 uniformly on the emitters by area, its unoccluded contribution M/pi cos cos' / d^2 x total area
 added (times the path throughput); the path continues in a cosine-distributed direction, whose
 throughput factor for a Lambertian surface is rho (BRDF rho/pi over pdf cos/pi), with Russian
-roulette after `min_bounces`. Emitters hit by a bounce ray add nothing (their light is counted by
-the next-event estimate), so direct and indirect never double count. Back sides are black and
-emit nothing. Returns the mean and the standard error of the mean per point, split into the direct
-(first next-event) and indirect parts.
+roulette after `min_bounces` (survival probability rho, the survivor's throughput divided by rho:
+the expectation is unchanged, PBRT section 13.7). Emitters hit by a bounce ray add nothing (their
+light is counted by the next-event estimate), so direct and indirect never double count. Back
+sides are black and emit nothing. Returns the mean and the standard error of the mean per point,
+split into the direct (first next-event) and indirect parts.
+
+Ray casting: the exact nearest hit, accelerated by a two-level bounding-volume test (`Boxes`):
+the triangles are split recursively at the median centroid along the longest axis into leaves of
+at most `leaf` triangles (Wald 2007, "On fast construction of SAH-based BVHs", median split
+variant), each leaf gets an axis-aligned box, consecutive leaves (siblings in the split) are
+grouped under a box of `group` leaves; a ray is tested against the group boxes, then the leaf
+boxes of the groups it enters, then (Moller & Trumbore 1997) the triangles of the leaves it enters
+(slab test: Kay & Kajiya 1986; Williams et al. 2005). Boxes are padded, so a box test can only add
+candidates, never drop one: the answer is that of the brute force `_intersect_all`.
 """
 from __future__ import annotations
 
@@ -23,31 +33,145 @@ import numpy as np
 EPS = 1e-9
 
 
-def _intersect(orig, dirs, v0, e1, e2):
-    """Nearest hit (t, triangle index; -1 for none) of rays against all triangles (Moller &
-    Trumbore 1997), vectorised over rays x triangles."""
+def read_obj(path):
+    """Triangle corners (T, 3, 3) of a Wavefront OBJ file (polygons fanned; 'v/vt/vn' and negative
+    indices allowed)."""
+    verts, faces = [], []
+    with open(path) as fh:
+        for line in fh:
+            s = line.split()
+            if not s:
+                continue
+            if s[0] == "v":
+                verts.append([float(x) for x in s[1:4]])
+            elif s[0] == "f":
+                ix = [int(x.split("/")[0]) for x in s[1:]]
+                ix = [i - 1 if i > 0 else len(verts) + i for i in ix]
+                faces += [[ix[0], ix[k], ix[k + 1]] for k in range(1, len(ix) - 1)]
+    return np.asarray(verts, dtype=np.float64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
+
+
+def _moller_trumbore(o, d, v0, e1, e2):
+    """t of rays o + t d against triangles (broadcast shapes (..., 3)); inf where missed (Moller &
+    Trumbore 1997)."""
+    p = np.cross(d, e2)
+    det = (e1 * p).sum(-1)
+    ok = np.abs(det) > 1e-14
+    inv = 1.0 / np.where(ok, det, 1.0)
+    tv = o - v0
+    u = (tv * p).sum(-1) * inv
+    q = np.cross(tv, e1)
+    v = (d * q).sum(-1) * inv
+    t = (e2 * q).sum(-1) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > EPS)
+    return np.where(hit, t, np.inf)
+
+
+def _intersect_all(orig, dirs, v0, e1, e2):
+    """Nearest hit (t, triangle index; -1 for none) of rays against all triangles, brute force,
+    vectorised over rays x triangles (the reference for `Boxes.intersect`)."""
     n = len(orig)
     best_t = np.full(n, np.inf)
     best_i = np.full(n, -1)
     step = max(1, 400_000 // max(len(v0), 1))
     for s in range(0, n, step):
-        o, d = orig[s:s + step, None, :], dirs[s:s + step, None, :]
-        p = np.cross(d, e2[None])
-        det = (e1[None] * p).sum(-1)
-        ok = np.abs(det) > 1e-14
-        inv = 1.0 / np.where(ok, det, 1.0)
-        tv = o - v0[None]
-        u = (tv * p).sum(-1) * inv
-        q = np.cross(tv, e1[None])
-        v = (d * q).sum(-1) * inv
-        t = (e2[None] * q).sum(-1) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > EPS)
-        t = np.where(hit, t, np.inf)
+        t = _moller_trumbore(orig[s:s + step, None, :], dirs[s:s + step, None, :], v0[None], e1[None], e2[None])
         i = np.argmin(t, axis=1)
         tt = t[np.arange(len(i)), i]
         best_t[s:s + step] = tt
         best_i[s:s + step] = np.where(np.isfinite(tt), i, -1)
     return best_t, best_i
+
+
+def _median_split(cent, leaf):
+    """Triangle order and leaf ranges: recursive split at the median centroid along the longest
+    axis of the centroids' box, depth first, so consecutive leaves are neighbours in space."""
+    order = np.arange(len(cent))
+    ranges, stack = [], [(0, len(cent))]
+    while stack:
+        a, b = stack.pop()
+        if b - a <= leaf:
+            ranges.append((a, b))
+            continue
+        c = cent[order[a:b]]
+        axis = int(np.argmax(c.max(0) - c.min(0)))
+        mid = (b - a) // 2
+        part = np.argpartition(c[:, axis], mid)
+        order[a:b] = order[a:b][part]
+        stack += [(a + mid, b), (a, a + mid)]  # left half popped first
+    return order, ranges
+
+
+def _slab(o, inv, lo, hi):
+    """Entry and exit t of rays (o, 1/d) through boxes [lo, hi] (Kay & Kajiya 1986)."""
+    ta, tb = (lo - o) * inv, (hi - o) * inv
+    return np.minimum(ta, tb).max(-1), np.maximum(ta, tb).min(-1)
+
+
+class Boxes:
+    """Two-level bounding boxes over triangles; `intersect` gives the same nearest hit as the brute
+    force."""
+
+    def __init__(self, v0, e1, e2, leaf=48, group=16):
+        self.v0, self.e1, self.e2 = v0, e1, e2
+        corners = np.stack([v0, v0 + e1, v0 + e2], axis=1)
+        order, ranges = _median_split(corners.mean(1), leaf)
+        nleaf = -(-len(ranges) // group) * group  # whole groups; the extra leaves are empty
+        self.tri = np.full((nleaf, leaf), -1)
+        lo = np.full((nleaf, 3), np.inf)
+        hi = np.full((nleaf, 3), -np.inf)  # an empty box: no ray enters it
+        for k, (a, b) in enumerate(ranges):
+            ids = order[a:b]
+            self.tri[k, :b - a] = ids
+            lo[k], hi[k] = corners[ids].min((0, 1)), corners[ids].max((0, 1))
+        pad = 1e-7 * (1.0 + np.abs(corners).max())  # padded boxes only add candidates
+        self.lo, self.hi = lo - pad, hi + pad
+        self.group = group
+        self.glo = self.lo.reshape(-1, group, 3).min(1)
+        self.ghi = self.hi.reshape(-1, group, 3).max(1)
+        t = np.where(self.tri >= 0, self.tri, 0)
+        null = (self.tri < 0)[..., None]  # padding triangles: zero edges, det = 0, never hit
+        self.lv0 = v0[t]
+        self.le1 = np.where(null, 0.0, e1[t])
+        self.le2 = np.where(null, 0.0, e2[t])
+
+    def intersect(self, orig, dirs, tmax=None, block=4096):
+        """Nearest hit (t, triangle index; -1 for none) of rays; with `tmax` (per ray), boxes
+        entered beyond it are skipped, so hits beyond tmax may be missed (none before it)."""
+        n = len(orig)
+        best_t = np.full(n, np.inf)
+        best_i = np.full(n, -1)
+        tmax = np.full(n, np.inf) if tmax is None else np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,))
+        d = np.where(np.abs(dirs) < 1e-30, np.where(dirs < 0, -1e-30, 1e-30), dirs)
+        inv = 1.0 / d  # no zero components, so no 0 * inf
+        for s in range(0, n, block):
+            sl = slice(s, s + block)
+            o, iv, tm = orig[sl], inv[sl], tmax[sl]
+            t0, t1 = _slab(o[:, None], iv[:, None], self.glo[None], self.ghi[None])
+            r, g = np.nonzero((t1 >= np.maximum(t0, 0)) & (t0 <= tm[:, None]))
+            r = np.repeat(r, self.group)
+            leaf = (g[:, None] * self.group + np.arange(self.group)).ravel()
+            t0, t1 = _slab(o[r], iv[r], self.lo[leaf], self.hi[leaf])
+            ok = (t1 >= np.maximum(t0, 0)) & (t0 <= tm[r])
+            r, leaf = r[ok], leaf[ok]
+            if len(r) == 0:
+                continue
+            t = _moller_trumbore(o[r, None], dirs[sl][r, None], self.lv0[leaf], self.le1[leaf], self.le2[leaf])
+            k = np.argmin(t, axis=1)
+            tp = t[np.arange(len(k)), k]
+            ip = self.tri[leaf, k]
+            # per ray the nearest over its leaves: sort pairs by (ray, t), first of each ray
+            srt = np.lexsort((tp, r))
+            r, tp, ip = r[srt], tp[srt], ip[srt]
+            first = np.ones(len(r), dtype=bool)
+            first[1:] = r[1:] != r[:-1]
+            r, tp, ip = r[first], tp[first], ip[first]
+            best_t[s + r] = tp
+            best_i[s + r] = np.where(np.isfinite(tp), ip, -1)
+        return best_t, best_i
+
+
+_intersect = _intersect_all  # the former name
 
 
 def _frame(n):
@@ -64,8 +188,15 @@ def _cosine_dirs(n, rng):
     return (r * np.cos(phi))[:, None] * t1 + (r * np.sin(phi))[:, None] * t2 + np.sqrt(1 - u1)[:, None] * n
 
 
+def _mean_se(owner, values, npt, paths):
+    """Per point the mean of `values` over its paths and the standard error of that mean."""
+    m = np.bincount(owner, weights=values, minlength=npt) / paths
+    var = np.bincount(owner, weights=values ** 2, minlength=npt) / paths - m ** 2
+    return m, np.sqrt(np.maximum(var, 0) / paths)
+
+
 class Scene:
-    def __init__(self, corners, reflectance, exitance):
+    def __init__(self, corners, reflectance, exitance, accelerate=True):
         self.c = np.asarray(corners, dtype=np.float64)
         self.v0 = self.c[:, 0]
         self.e1 = self.c[:, 1] - self.c[:, 0]
@@ -79,6 +210,13 @@ class Scene:
         w = self.m[self.emit] * self.area[self.emit]
         self.emit_p = w / w.sum()  # sample emitters by power
         self.power = w.sum()
+        self.boxes = Boxes(self.v0, self.e1, self.e2) if accelerate else None
+
+    def intersect(self, orig, dirs, tmax=None):
+        """Nearest hit (t, triangle; -1 for none); with the boxes, hits beyond tmax may be missed."""
+        if self.boxes is None:
+            return _intersect_all(orig, dirs, self.v0, self.e1, self.e2)
+        return self.boxes.intersect(orig, dirs, tmax)
 
     def _nee(self, x, n, rng):
         """One-sample next-event estimate of the direct irradiance at points x (normals n)."""
@@ -93,14 +231,22 @@ class Scene:
         cos_x = (w * n).sum(1)
         cos_y = -(w * self.normal[k]).sum(1)
         ok = (cos_x > 0) & (cos_y > 0)
-        t, _ = _intersect(x[ok], w[ok], self.v0, self.e1, self.e2)
+        reach = dist[ok] * (1 - 1e-7)
+        t, _ = self.intersect(x[ok], w[ok], tmax=reach)
         vis = np.zeros(len(x), dtype=bool)
-        vis[np.nonzero(ok)[0]] = t >= dist[ok] * (1 - 1e-7)
+        vis[np.nonzero(ok)[0]] = t >= reach
         # E = M/pi cos_x cos_y / d^2 dA, pdf of y = m_k A_k / power / A_k
         return np.where(vis, self.power / np.pi * cos_x * cos_y / dist ** 2, 0.0)
 
     def irradiance(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60):
-        """Per point: (E, standard error, E_direct, E_indirect)."""
+        """Per point: (E, standard error, E_direct, E_indirect); `irradiance_stats` has all the
+        standard errors."""
+        s = self.irradiance_stats(points, normals, paths, seed, min_bounces, max_bounces)
+        return s["e"], s["se"], s["e_direct"], s["e_indirect"]
+
+    def irradiance_stats(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60):
+        """Per point: dict of E, E_direct, E_indirect (keys e, e_direct, e_indirect) and the
+        standard errors of their means (se, se_direct, se_indirect), over `paths` paths each."""
         rng = np.random.default_rng(seed)
         pts = np.asarray(points, dtype=np.float64)
         nrm = np.asarray(normals, dtype=np.float64)
@@ -117,7 +263,7 @@ class Scene:
             if len(alive) == 0:
                 break
             d = _cosine_dirs(n[alive], rng)
-            t, tri = _intersect(x[alive] + 1e-7 * n[alive], d, self.v0, self.e1, self.e2)
+            t, tri = self.intersect(x[alive] + 1e-7 * n[alive], d)
             hit = tri >= 0
             front = np.zeros(len(alive), dtype=bool)
             front[hit] = (d[hit] * self.normal[tri[hit]]).sum(1) < 0
@@ -132,9 +278,8 @@ class Scene:
                 alive, y, ny = alive[surv], y[surv], ny[surv]
             indirect[alive] += thr[alive] * self._nee(y + 1e-7 * ny, ny, rng)
             x[alive], n[alive] = y, ny
-        tot = direct + indirect
-        e = np.bincount(owner, weights=tot, minlength=npt) / paths
-        ed = np.bincount(owner, weights=direct, minlength=npt) / paths
-        ei = np.bincount(owner, weights=indirect, minlength=npt) / paths
-        var = np.bincount(owner, weights=tot ** 2, minlength=npt) / paths - e ** 2
-        return e, np.sqrt(np.maximum(var, 0) / paths), ed, ei
+        out = {}
+        for key, skey, vals in (("e", "se", direct + indirect), ("e_direct", "se_direct", direct),
+                                ("e_indirect", "se_indirect", indirect)):
+            out[key], out[skey] = _mean_se(owner, vals, npt, paths)
+        return out
