@@ -12,9 +12,10 @@ uniformly on the emitters by area, its unoccluded contribution M/pi cos cos' / d
 added (times the path throughput); the path continues in a cosine-distributed direction, whose
 throughput factor for a Lambertian surface is rho (BRDF rho/pi over pdf cos/pi), with Russian
 roulette after `min_bounces` (survival probability rho, the survivor's throughput divided by rho:
-the expectation is unchanged, PBRT section 13.7). Emitters hit by a bounce ray add nothing (their
-light is counted by the next-event estimate), so direct and indirect never double count. Back
-sides are black and emit nothing. Returns the mean and the standard error of the mean per point,
+the expectation is unchanged, PBRT section 13.7). Emitters hit by a bounce ray add their exitance
+weighted by multiple importance sampling against the next-event estimate (`mis`, the default; see
+`irradiance_stats`), or nothing (mis=False: their light is counted by the next-event estimate
+alone); either way direct and indirect never double count. Back sides are black and emit nothing. Returns the mean and the standard error of the mean per point,
 split into the direct (first next-event) and indirect parts.
 
 Ray casting: the exact nearest hit, accelerated by a two-level bounding-volume test (`Boxes`):
@@ -112,7 +113,7 @@ class Boxes:
     """Two-level bounding boxes over triangles; `intersect` gives the same nearest hit as the brute
     force."""
 
-    def __init__(self, v0, e1, e2, leaf=48, group=16):
+    def __init__(self, v0, e1, e2, leaf=16, group=16):
         self.v0, self.e1, self.e2 = v0, e1, e2
         corners = np.stack([v0, v0 + e1, v0 + e2], axis=1)
         order, ranges = _median_split(corners.mean(1), leaf)
@@ -218,8 +219,15 @@ class Scene:
             return _intersect_all(orig, dirs, self.v0, self.e1, self.e2)
         return self.boxes.intersect(orig, dirs, tmax)
 
-    def _nee(self, x, n, rng):
-        """One-sample next-event estimate of the direct irradiance at points x (normals n)."""
+    def _light_pdf(self, k, dist, cos_y):
+        """Solid-angle density of the next-event sample at emitter triangle k seen at distance
+        dist under cos_y: area density m_k / power (by power, uniform on the triangle) times
+        d^2 / cos_y (PBRT section 5.5.3)."""
+        return self.m[k] / self.power * dist ** 2 / cos_y
+
+    def _nee(self, x, n, rng, mis=True):
+        """One-sample next-event estimate of the direct irradiance at points x (normals n); with
+        `mis`, weighted by the power heuristic against the cosine bounce (Veach 1997, sec. 9.2)."""
         k = self.emit[rng.choice(len(self.emit), size=len(x), p=self.emit_p)]
         a, b = rng.random(len(x)), rng.random(len(x))
         flip = a + b > 1
@@ -236,17 +244,27 @@ class Scene:
         vis = np.zeros(len(x), dtype=bool)
         vis[np.nonzero(ok)[0]] = t >= reach
         # E = M/pi cos_x cos_y / d^2 dA, pdf of y = m_k A_k / power / A_k
-        return np.where(vis, self.power / np.pi * cos_x * cos_y / dist ** 2, 0.0)
+        e = np.where(vis, self.power / np.pi * cos_x * cos_y / np.where(vis, dist, 1.0) ** 2, 0.0)
+        if mis:
+            pl = self._light_pdf(k[vis], dist[vis], cos_y[vis])
+            pb = cos_x[vis] / np.pi
+            e[vis] *= pl ** 2 / (pl ** 2 + pb ** 2)
+        return e
 
-    def irradiance(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60):
+    def irradiance(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True):
         """Per point: (E, standard error, E_direct, E_indirect); `irradiance_stats` has all the
         standard errors."""
-        s = self.irradiance_stats(points, normals, paths, seed, min_bounces, max_bounces)
+        s = self.irradiance_stats(points, normals, paths, seed, min_bounces, max_bounces, mis)
         return s["e"], s["se"], s["e_direct"], s["e_indirect"]
 
-    def irradiance_stats(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60):
+    def irradiance_stats(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True):
         """Per point: dict of E, E_direct, E_indirect (keys e, e_direct, e_indirect) and the
-        standard errors of their means (se, se_direct, se_indirect), over `paths` paths each."""
+        standard errors of their means (se, se_direct, se_indirect), over `paths` paths each.
+        `mis`: bounce rays that hit an emitter's front add its exitance M (the cosine-sampled
+        estimate of E from that direction, pi L) weighted by the power heuristic, the next-event
+        estimates get the complementary weight (Veach 1997): the same expectation, but bounded
+        contributions at surfaces touching a lamp (a ballast), where the next-event term's 1/d^2
+        has infinite variance. Without `mis`, emitter hits add nothing."""
         rng = np.random.default_rng(seed)
         pts = np.asarray(points, dtype=np.float64)
         nrm = np.asarray(normals, dtype=np.float64)
@@ -255,7 +273,7 @@ class Scene:
         x = np.repeat(pts, paths, axis=0)
         n = np.repeat(nrm, paths, axis=0)
         owner = np.repeat(np.arange(npt), paths)
-        direct = self._nee(x + 1e-7 * n, n, rng)
+        direct = self._nee(x + 1e-7 * n, n, rng, mis)
         indirect = np.zeros(len(x))
         thr = np.ones(len(x))
         alive = np.arange(len(x))
@@ -267,6 +285,14 @@ class Scene:
             hit = tri >= 0
             front = np.zeros(len(alive), dtype=bool)
             front[hit] = (d[hit] * self.normal[tri[hit]]).sum(1) < 0
+            if mis:
+                lit = np.nonzero(front)[0]
+                lit = lit[self.m[tri[lit]] > 0]
+                k, cos_y = tri[lit], -(d[lit] * self.normal[tri[lit]]).sum(1)
+                pb = (d[lit] * n[alive[lit]]).sum(1) / np.pi
+                pl = self._light_pdf(k, t[lit], cos_y)
+                gain = thr[alive[lit]] * self.m[k] * pb ** 2 / (pb ** 2 + pl ** 2)
+                np.add.at(direct if bounce == 0 else indirect, alive[lit], gain)
             keep = front & (self.rho[np.where(hit, tri, 0)] > 0)
             alive, d, t, tri = alive[keep], d[keep], t[keep], tri[keep]
             y = x[alive] + 1e-7 * n[alive] + t[:, None] * d
@@ -276,7 +302,7 @@ class Scene:
                 surv = rng.random(len(alive)) < self.rho[tri]
                 thr[alive[surv]] /= self.rho[tri[surv]]
                 alive, y, ny = alive[surv], y[surv], ny[surv]
-            indirect[alive] += thr[alive] * self._nee(y + 1e-7 * ny, ny, rng)
+            indirect[alive] += thr[alive] * self._nee(y + 1e-7 * ny, ny, rng, mis)
             x[alive], n[alive] = y, ny
         out = {}
         for key, skey, vals in (("e", "se", direct + indirect), ("e_direct", "se_direct", direct),
