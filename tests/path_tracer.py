@@ -52,18 +52,27 @@ def read_obj(path):
     return np.asarray(verts, dtype=np.float64)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
 
 
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def _moller_trumbore(o, d, v0, e1, e2):
-    """t of rays o + t d against triangles (broadcast shapes (..., 3)); inf where missed (Moller &
-    Trumbore 1997)."""
-    p = np.cross(d, e2)
-    det = (e1 * p).sum(-1)
+    """t of rays o + t d against triangles (arrays (..., 3), broadcast); inf where missed (Moller &
+    Trumbore 1997). Written per component (no reductions over a length-3 axis: faster)."""
+    o, d, v0, e1, e2 = (np.moveaxis(z, -1, 0) for z in (o, d, v0, e1, e2))
+    p = _cross(d, e2)
+    det = _dot(e1, p)
     ok = np.abs(det) > 1e-14
     inv = 1.0 / np.where(ok, det, 1.0)
-    tv = o - v0
-    u = (tv * p).sum(-1) * inv
-    q = np.cross(tv, e1)
-    v = (d * q).sum(-1) * inv
-    t = (e2 * q).sum(-1) * inv
+    tv = (o[0] - v0[0], o[1] - v0[1], o[2] - v0[2])
+    u = _dot(tv, p) * inv
+    q = _cross(tv, e1)
+    v = _dot(d, q) * inv
+    t = _dot(e2, q) * inv
     hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > EPS)
     return np.where(hit, t, np.inf)
 
@@ -104,9 +113,14 @@ def _median_split(cent, leaf):
 
 
 def _slab(o, inv, lo, hi):
-    """Entry and exit t of rays (o, 1/d) through boxes [lo, hi] (Kay & Kajiya 1986)."""
-    ta, tb = (lo - o) * inv, (hi - o) * inv
-    return np.minimum(ta, tb).max(-1), np.maximum(ta, tb).min(-1)
+    """Entry and exit t of rays (o, 1/d) through boxes [lo, hi] (Kay & Kajiya 1986), per axis."""
+    t_in, t_out = None, None
+    for k in range(3):
+        ta, tb = (lo[..., k] - o[..., k]) * inv[..., k], (hi[..., k] - o[..., k]) * inv[..., k]
+        a, b = np.minimum(ta, tb), np.maximum(ta, tb)
+        t_in = a if t_in is None else np.maximum(t_in, a)
+        t_out = b if t_out is None else np.minimum(t_out, b)
+    return t_in, t_out
 
 
 class Boxes:
