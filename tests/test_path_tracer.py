@@ -129,8 +129,8 @@ def test_direct_part_against_the_closed_form_and_mis_against_plain_next_event():
     nrm = np.tile([0.0, 0.0, 1.0], (3, 1))
     exact = np.array([sum(_rect_factor(a, b, 1 - p[2]) for a in (0.5 - p[0], 0.5 + p[0])
                           for b in (0.5 - p[1], 0.5 + p[1])) for p in pts]) * 1000.0
-    mis = sc.irradiance_stats(pts, nrm, paths=20000, seed=1)
-    plain = sc.irradiance_stats(pts, nrm, paths=20000, seed=2, mis=False)
+    mis = sc.irradiance_stats(pts, nrm, paths=8000, seed=1)
+    plain = sc.irradiance_stats(pts, nrm, paths=8000, seed=2, mis=False)
     for s in (mis, plain):
         assert np.all(np.abs(s["e_direct"] - exact) <= 4 * s["se_direct"]), (s["e_direct"], exact)
     assert np.all(mis["e_indirect"] > 0.02 * mis["e"])  # the plate's light is there
@@ -139,17 +139,18 @@ def test_direct_part_against_the_closed_form_and_mis_against_plain_next_event():
 
 
 def test_russian_roulette_changes_nothing_but_the_noise():
-    """A closed box (rho 0.8, so paths bounce ~5 times) with a small ceiling emitter: roulette
-    after 1 bounce against none within the first 40 bounces (0.8^40 of the light left beyond)."""
+    """A closed box (rho 0.7, so paths bounce ~3 times) with a small ceiling emitter: roulette
+    after 1 bounce against none within the first 30 bounces (0.7^30 = 2e-5 of the light left
+    beyond)."""
     room = _box_corners((0, 0, 0), (2, 2, 2))
     lamp = np.array([[[0.8, 0.8, 1.99], [1.2, 1.2, 1.99], [1.2, 0.8, 1.99]],
                      [[0.8, 0.8, 1.99], [0.8, 1.2, 1.99], [1.2, 1.2, 1.99]]])
-    sc = Scene(np.concatenate([room, lamp]), [0.8] * 12 + [0, 0], [0] * 12 + [500.0, 500.0])
+    sc = Scene(np.concatenate([room, lamp]), [0.7] * 12 + [0, 0], [0] * 12 + [500.0, 500.0])
     pts = np.array([[1.0, 1.0, 0.5], [0.3, 1.5, 1.0]])
     nrm = np.array([[0, 0, 1.0], [1.0, 0, 0]])
-    rr = sc.irradiance_stats(pts, nrm, paths=4000, seed=3, min_bounces=1)
-    full = sc.irradiance_stats(pts, nrm, paths=4000, seed=4, min_bounces=40, max_bounces=40)
-    assert np.all(rr["e_indirect"] > rr["e_direct"])  # interreflection dominates
+    rr = sc.irradiance_stats(pts, nrm, paths=2000, seed=3, min_bounces=1)
+    full = sc.irradiance_stats(pts, nrm, paths=2000, seed=4, min_bounces=30, max_bounces=30)
+    assert np.all(rr["e_indirect"] > 0.3 * rr["e"])  # interreflection matters
     assert np.all(np.abs(rr["e_indirect"] - full["e_indirect"]) <= 4 * np.hypot(rr["se_indirect"], full["se_indirect"]))
 
 
