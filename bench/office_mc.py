@@ -151,6 +151,10 @@ def main(argv=None):
         print(f"  {o['name']:9s} {o['role']:9s} {o['triangles']:5d} tris {o['area_m2']:8.4f} m2 "
               f"rho {o['reflectance']:.2f} M {o['exitance_lm_m2']:9.1f} lm/m2")
     blocks, tasks = _tasks(pts, nrm, args.paths, args.chunk, args.seed)
+    git = ["git", "-C", str(ROOT)]
+    commit = subprocess.run(git + ["rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = bool(subprocess.run(git + ["status", "--porcelain", "tests/path_tracer.py", "bench/office_mc.py"],
+                                capture_output=True, text=True).stdout.strip())
     load0, t0 = os.getloadavg(), time.time()
     results = []
     with multiprocessing.get_context("fork").Pool(args.workers, initializer=_init) as pool:
@@ -162,12 +166,11 @@ def main(argv=None):
     wall, load1 = time.time() - t0, os.getloadavg()
     cpu = sum(r[4] for r in results)
     out, count = combine(blocks, results, len(pts))
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     data = {"command": " ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])),
             "paths": args.paths, "seed": args.seed, "workers": args.workers, "chunk": args.chunk,
             "seconds": wall, "cpu_seconds": cpu, "ms_cpu_per_path": 1000 * cpu / (args.paths * len(pts)),
             "load_before": [round(x, 2) for x in load0], "load_after": [round(x, 2) for x in load1],
-            "git_commit": commit, "points": len(pts),
+            "git_commit": commit, "uncommitted_changes": dirty, "points": len(pts),
             **{k: out[k].tolist() for k in out},
             "grid_mean": {p: float(out[p].mean()) for p in PARTS},
             "grid_mean_se": {p: float(np.sqrt((out[SES[p]] ** 2).sum()) / len(pts)) for p in PARTS}}

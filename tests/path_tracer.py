@@ -7,22 +7,24 @@ triangle (W/m2 or lm/m2; 0 for non-emitters). Irradiance at a point x with norma
     E(x) = integral over the hemisphere of L(w) cos(theta) dw,
 
 estimated by paths with next-event estimation (Kajiya 1986; Pharr, Jakob & Humphreys, PBRT 3rd
-ed. section 14.5): at every vertex (x itself, then each diffuse bounce) one point is sampled
-uniformly on the emitters by area, its unoccluded contribution M/pi cos cos' / d^2 x total area
-added (times the path throughput); the path continues in a cosine-distributed direction, whose
-throughput factor for a Lambertian surface is rho (BRDF rho/pi over pdf cos/pi), with Russian
-roulette after `min_bounces` (survival probability rho, the survivor's throughput divided by rho:
-the expectation is unchanged, PBRT section 13.7). Emitters hit by a bounce ray add their exitance
-weighted by multiple importance sampling against the next-event estimate (`mis`, the default; see
-`irradiance_stats`), or nothing (mis=False: their light is counted by the next-event estimate
-alone); either way direct and indirect never double count. Back sides are black and emit nothing. Returns the mean and the standard error of the mean per point,
-split into the direct (first next-event) and indirect parts.
+ed. section 14.5): at every vertex (x itself, then each diffuse bounce) one point is sampled on the
+emitters in proportion to their power (uniformly within a triangle), its unoccluded contribution
+M/pi cos cos' / d^2 divided by that density added (times the path throughput); the path continues
+in a cosine-distributed direction, whose throughput factor for a Lambertian surface is rho (BRDF
+rho/pi over pdf cos/pi), with Russian roulette after `min_bounces` (survival probability rho, the
+survivor's throughput divided by rho: the expectation is unchanged, PBRT section 13.7). Emitters
+hit by a bounce ray add their exitance weighted by multiple importance sampling against the
+next-event estimate (`mis`, the default; see `irradiance_stats`), or nothing (mis=False: their
+light is counted by the next-event estimate alone); either way direct and indirect never double
+count. Back sides are black and emit nothing. Returns the mean and the standard error of the mean
+per point, split into the direct part (at x: its next-event estimate and, with mis, the first
+bounce's emitter hits) and the indirect rest.
 
 Ray casting: the exact nearest hit, accelerated by a two-level bounding-volume test (`Boxes`):
 the triangles are split recursively at the median centroid along the longest axis into leaves of
-at most `leaf` triangles (Wald 2007, "On fast construction of SAH-based BVHs", median split
-variant), each leaf gets an axis-aligned box, consecutive leaves (siblings in the split) are
-grouped under a box of `group` leaves; a ray is tested against the group boxes, then the leaf
+at most `leaf` triangles (PBRT 3rd ed. section 4.3.1, the "equal counts" split), each leaf gets
+an axis-aligned box, consecutive leaves (siblings in the split) are grouped under a box of `group`
+leaves; a ray is tested against the group boxes, then the leaf
 boxes of the groups it enters, then (Moller & Trumbore 1997) the triangles of the leaves it enters
 (slab test: Kay & Kajiya 1986; Williams et al. 2005). Boxes are padded, so a box test can only add
 candidates, never drop one: the answer is that of the brute force `_intersect_all`.
