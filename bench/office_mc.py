@@ -8,8 +8,13 @@ Scene: blend_scenes/office/office.toml read with tomllib; every mesh an OBJ (met
 front the right-hand normal (the room's floor, ceiling and walls face inward: checked on load);
 emitters absorb (reflectance 0) and emit M = flux_lm / their mesh's area (lm/m2); receivers and
 occluders reflect diffusely with their `reflectance`. Points: the 96 of workplane.csv (x,y,z,nx,ny,nz).
-Paths: next-event estimation at every vertex, cosine bounces, Russian roulette after 3 bounces
-(see tests/path_tracer.py). The 96 points are cut into 12 blocks of 8 and the paths into chunks of
+Paths: next-event estimation at every vertex (multiple importance sampling against the bounces),
+cosine bounces, Russian roulette after 3 bounces (see tests/path_tracer.py); every bounce aims at a
+uniform point of the two ballasts with probability 0.25 (a one-sample mixture; --no-guide: never).
+The ballasts' undersides, a few cm2 lit at thousands of lux by the tubes they touch, are hit by a
+cosine bounce from the workplane about once in 2,500 paths: without the aiming their light makes
+E_indirect heavy-tailed, its per-point standard errors unreliable even at 30,000 paths per point.
+The 96 points are cut into 12 blocks of 8 and the paths into chunks of
 at most --chunk per point; chunk (b, c) draws from np.random.default_rng([seed, b, c]), so the
 numbers do not depend on --workers.
 
@@ -75,10 +80,16 @@ def check_room_faces_inward(corners, centre):
 _SCENE = None
 
 
-def _init():
+def guide_triangles(info, names=("Ballast1", "Ballast2")):
+    """Triangle index arrays of the named objects (the ballasts: small, bright, next to the lamps)."""
+    start = np.cumsum([0] + [o["triangles"] for o in info])
+    return [np.arange(start[k], start[k + 1]) for k, o in enumerate(info) if o["name"] in names]
+
+
+def _init(guide):
     global _SCENE
-    c, r, m, _ = office_scene()
-    _SCENE = Scene(c, r, m)
+    c, r, m, info = office_scene()
+    _SCENE = Scene(c, r, m, guide=guide_triangles(info) if guide else None)
 
 
 def _task(args):
@@ -138,6 +149,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--chunk", type=int, default=1000, help="paths per point per task (memory)")
+    ap.add_argument("--no-guide", action="store_true",
+                    help="plain cosine first bounces (no aiming at the ballasts)")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "data" / "office_mc.json")
     args = ap.parse_args(argv)
     grid = np.loadtxt(OFFICE / "workplane.csv", delimiter=",", skiprows=1)
@@ -157,7 +170,8 @@ def main(argv=None):
                                 capture_output=True, text=True).stdout.strip())
     load0, t0 = os.getloadavg(), time.time()
     results = []
-    with multiprocessing.get_context("fork").Pool(args.workers, initializer=_init) as pool:
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(args.workers, initializer=_init, initargs=(not args.no_guide,)) as pool:
         for r in pool.imap_unordered(_task, tasks):
             results.append(r)
             print(f"\r{len(results)}/{len(tasks)} tasks, {time.time() - t0:.0f} s", end="", file=sys.stderr,
@@ -167,7 +181,9 @@ def main(argv=None):
     cpu = sum(r[4] for r in results)
     out, count = combine(blocks, results, len(pts))
     data = {"command": " ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])),
-            "paths": args.paths, "seed": args.seed, "workers": args.workers, "chunk": args.chunk,
+            "paths": args.paths, "seed": args.seed,
+            "guide": [] if args.no_guide else ["Ballast1", "Ballast2"],
+            "guide_fraction": 0.0 if args.no_guide else 0.25, "workers": args.workers, "chunk": args.chunk,
             "seconds": wall, "cpu_seconds": cpu, "ms_cpu_per_path": 1000 * cpu / (args.paths * len(pts)),
             "load_before": [round(x, 2) for x in load0], "load_after": [round(x, 2) for x in load1],
             "git_commit": commit, "uncommitted_changes": dirty, "points": len(pts),

@@ -213,7 +213,9 @@ def _mean_se(owner, values, npt, paths):
 
 
 class Scene:
-    def __init__(self, corners, reflectance, exitance, accelerate=True):
+    def __init__(self, corners, reflectance, exitance, accelerate=True, guide=None):
+        """`guide`: optional list of triangle index arrays (small bright reflectors, e.g. a lamp's
+        ballast): every bounce also aims at them (see `irradiance_stats`)."""
         self.c = np.asarray(corners, dtype=np.float64)
         self.v0 = self.c[:, 0]
         self.e1 = self.c[:, 1] - self.c[:, 0]
@@ -228,6 +230,15 @@ class Scene:
         self.emit_p = w / w.sum()  # sample emitters by power
         self.power = w.sum()
         self.boxes = Boxes(self.v0, self.e1, self.e2) if accelerate else None
+        self.guide = []
+        for ids in guide or []:
+            ids = np.asarray(ids)
+            c = self.c[ids]
+            self.guide.append((ids, c.min((0, 1)) - 1e-7, c.max((0, 1)) + 1e-7))
+        if self.guide:
+            self.guide_ids = np.concatenate([g[0] for g in self.guide])
+            self.guide_area = self.area[self.guide_ids].sum()
+            self.guide_p = self.area[self.guide_ids] / self.guide_area
 
     def intersect(self, orig, dirs, tmax=None):
         """Nearest hit (t, triangle; -1 for none); with the boxes, hits beyond tmax may be missed."""
@@ -235,13 +246,48 @@ class Scene:
             return _intersect_all(orig, dirs, self.v0, self.e1, self.e2)
         return self.boxes.intersect(orig, dirs, tmax)
 
+    def _guide_pdf(self, o, d):
+        """Solid-angle density of directions d from o aimed at a uniform point (by area) of the
+        guide triangles: the sum over every crossing of the whole ray with them of
+        t^2 / (|cos| A_guide) (PBRT section 5.5.3), whichever side, seen or hidden."""
+        p = np.zeros(len(o))
+        inv = 1.0 / np.where(np.abs(d) < 1e-30, np.where(d < 0, -1e-30, 1e-30), d)
+        for ids, lo, hi in self.guide:
+            t0, t1 = _slab(o, inv, lo, hi)
+            rays = np.nonzero(t1 >= np.maximum(t0, 0))[0]
+            for s in range(0, len(rays), 2048):
+                r = rays[s:s + 2048]
+                t = _moller_trumbore(o[r, None], d[r, None], self.v0[ids][None], self.e1[ids][None], self.e2[ids][None])
+                cos = np.abs(d[r] @ self.normal[ids].T)
+                hit = np.isfinite(t) & (cos > 0)
+                p[r] += np.where(hit, np.where(hit, t, 0) ** 2 / np.where(hit, cos, 1), 0).sum(1) / self.guide_area
+        return p
+
+    def _bounce_dirs(self, x, n, rng, q):
+        """Bounce directions: with probability q towards a uniform point of the guide triangles,
+        else cosine-distributed (a one-sample mixture, the balance heuristic: Veach 1997 section
+        9.2.4); returns them, the cosine density cos/pi and the mixture's density."""
+        d = _cosine_dirs(n, rng)
+        if q == 0:
+            pc = (d * n).sum(1) / np.pi
+            return d, pc, pc
+        aim = np.nonzero(rng.random(len(x)) < q)[0]
+        k = self.guide_ids[rng.choice(len(self.guide_ids), size=len(aim), p=self.guide_p)]
+        a, b = rng.random(len(aim)), rng.random(len(aim))
+        flip = a + b > 1
+        a, b = np.where(flip, 1 - a, a), np.where(flip, 1 - b, b)
+        w = self.v0[k] + a[:, None] * self.e1[k] + b[:, None] * self.e2[k] - x[aim]
+        d[aim] = w / np.linalg.norm(w, axis=1)[:, None]
+        pc = np.maximum((d * n).sum(1), 0) / np.pi
+        return d, pc, q * self._guide_pdf(x, d) + (1 - q) * pc
+
     def _light_pdf(self, k, dist, cos_y):
         """Solid-angle density of the next-event sample at emitter triangle k seen at distance
         dist under cos_y: area density m_k / power (by power, uniform on the triangle) times
         d^2 / cos_y (PBRT section 5.5.3)."""
         return self.m[k] / self.power * dist ** 2 / cos_y
 
-    def _nee(self, x, n, rng, mis=True):
+    def _nee(self, x, n, rng, mis=True, q=0.0):
         """One-sample next-event estimate of the direct irradiance at points x (normals n); with
         `mis`, weighted by the power heuristic against the cosine bounce (Veach 1997, sec. 9.2)."""
         k = self.emit[rng.choice(len(self.emit), size=len(x), p=self.emit_p)]
@@ -261,26 +307,35 @@ class Scene:
         vis[np.nonzero(ok)[0]] = t >= reach
         # E = M/pi cos_x cos_y / d^2 dA, pdf of y = m_k A_k / power / A_k
         e = np.where(vis, self.power / np.pi * cos_x * cos_y / np.where(vis, dist, 1.0) ** 2, 0.0)
-        if mis:
+        if mis:  # the bounce's density in that direction: cosine, or the mixture with the guide
             pl = self._light_pdf(k[vis], dist[vis], cos_y[vis])
             pb = cos_x[vis] / np.pi
+            if q > 0:
+                pb = q * self._guide_pdf(x[vis], w[vis]) + (1 - q) * pb
             e[vis] *= pl ** 2 / (pl ** 2 + pb ** 2)
         return e
 
-    def irradiance(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True):
+    def irradiance(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True,
+                   guide_fraction=0.25):
         """Per point: (E, standard error, E_direct, E_indirect); `irradiance_stats` has all the
         standard errors."""
-        s = self.irradiance_stats(points, normals, paths, seed, min_bounces, max_bounces, mis)
+        s = self.irradiance_stats(points, normals, paths, seed, min_bounces, max_bounces, mis, guide_fraction)
         return s["e"], s["se"], s["e_direct"], s["e_indirect"]
 
-    def irradiance_stats(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True):
+    def irradiance_stats(self, points, normals, paths=4000, seed=1, min_bounces=3, max_bounces=60, mis=True,
+                         guide_fraction=0.25):
         """Per point: dict of E, E_direct, E_indirect (keys e, e_direct, e_indirect) and the
         standard errors of their means (se, se_direct, se_indirect), over `paths` paths each.
         `mis`: bounce rays that hit an emitter's front add its exitance M (the cosine-sampled
         estimate of E from that direction, pi L) weighted by the power heuristic, the next-event
         estimates get the complementary weight (Veach 1997): the same expectation, but bounded
         contributions at surfaces touching a lamp (a ballast), where the next-event term's 1/d^2
-        has infinite variance. Without `mis`, emitter hits add nothing."""
+        has infinite variance. Without `mis`, emitter hits add nothing.
+        With `guide` triangles (Scene), every bounce aims at a uniform point on them with
+        probability `guide_fraction`, else is cosine-distributed, and the throughput is scaled by
+        p_cos / (mixture density): a small bright reflector that a cosine bounce hits once in
+        thousands of paths is then sampled often, at the same expectation; the MIS weights use
+        the mixture's density."""
         rng = np.random.default_rng(seed)
         pts = np.asarray(points, dtype=np.float64)
         nrm = np.asarray(normals, dtype=np.float64)
@@ -289,27 +344,31 @@ class Scene:
         x = np.repeat(pts, paths, axis=0)
         n = np.repeat(nrm, paths, axis=0)
         owner = np.repeat(np.arange(npt), paths)
-        direct = self._nee(x + 1e-7 * n, n, rng, mis)
+        q = guide_fraction if self.guide else 0.0
+        direct = self._nee(x + 1e-7 * n, n, rng, mis, q)
         indirect = np.zeros(len(x))
         thr = np.ones(len(x))
         alive = np.arange(len(x))
         for bounce in range(max_bounces):
             if len(alive) == 0:
                 break
-            d = _cosine_dirs(n[alive], rng)
+            d, pc, pmix = self._bounce_dirs(x[alive] + 1e-7 * n[alive], n[alive], rng, q)
+            gain = np.where(pc > 0, pc / np.where(pc > 0, pmix, 1), 0.0)  # 1 for cosine bounces
             t, tri = self.intersect(x[alive] + 1e-7 * n[alive], d)
             hit = tri >= 0
             front = np.zeros(len(alive), dtype=bool)
             front[hit] = (d[hit] * self.normal[tri[hit]]).sum(1) < 0
-            if mis:
-                lit = np.nonzero(front)[0]
+            if mis:  # emitter hit: E estimate pi L cos/pi / pmix = M gain, power-heuristic weighted
+                lit = np.nonzero(front & (gain > 0))[0]
                 lit = lit[self.m[tri[lit]] > 0]
                 k, cos_y = tri[lit], -(d[lit] * self.normal[tri[lit]]).sum(1)
-                pb = (d[lit] * n[alive[lit]]).sum(1) / np.pi
+                pb = pmix[lit]
                 pl = self._light_pdf(k, t[lit], cos_y)
-                gain = thr[alive[lit]] * self.m[k] * pb ** 2 / (pb ** 2 + pl ** 2)
-                np.add.at(direct if bounce == 0 else indirect, alive[lit], gain)
+                add = thr[alive[lit]] * self.m[k] * gain[lit] * pb ** 2 / (pb ** 2 + pl ** 2)
+                np.add.at(direct if bounce == 0 else indirect, alive[lit], add)
             keep = front & (self.rho[np.where(hit, tri, 0)] > 0)
+            keep &= gain > 0
+            thr[alive[keep]] *= gain[keep]
             alive, d, t, tri = alive[keep], d[keep], t[keep], tri[keep]
             y = x[alive] + 1e-7 * n[alive] + t[:, None] * d
             ny = self.normal[tri]
@@ -318,7 +377,7 @@ class Scene:
                 surv = rng.random(len(alive)) < self.rho[tri]
                 thr[alive[surv]] /= self.rho[tri[surv]]
                 alive, y, ny = alive[surv], y[surv], ny[surv]
-            indirect[alive] += thr[alive] * self._nee(y + 1e-7 * ny, ny, rng, mis)
+            indirect[alive] += thr[alive] * self._nee(y + 1e-7 * ny, ny, rng, mis, q)
             x[alive], n[alive] = y, ny
         out = {}
         for key, skey, vals in (("e", "se", direct + indirect), ("e_direct", "se_direct", direct),

@@ -165,3 +165,28 @@ def test_the_old_api_and_the_boxes_give_the_same_numbers(accelerate):
     e2, se2, ed2, ei2 = sc_b.irradiance(pts, nrm, paths=500, seed=8)
     np.testing.assert_allclose([e, se, ed, ei], [e2, se2, ed2, ei2], rtol=1e-12)
     np.testing.assert_allclose(e, ed + ei, rtol=1e-12)
+
+
+def _lamp_under_ballast(guide):
+    """A 10 x 10 x 15 cm emitting box (open at the top, exitance 1000) under a reflecting 12 x 12 x
+    5 cm box (rho 0.5) that it touches, in a closed room (rho 0.6): the office's lamp and ballast."""
+    lamp = _box_corners((-0.05, -0.05, 0.8), (0.05, 0.05, 0.95), inward=False)
+    lamp = lamp[lamp[:, :, 2].mean(1) < 0.9499]
+    ballast = _box_corners((-0.06, -0.06, 0.95), (0.06, 0.06, 1.0), inward=False)
+    room = _box_corners((-1, -1, -0.5), (1, 1, 1.4))
+    k = len(lamp)
+    return Scene(np.concatenate([lamp, ballast, room]), [0] * k + [0.5] * 12 + [0.6] * 12, [1000.0] * k + [0] * 24,
+                 guide=[np.arange(k, k + 12)] if guide else None)
+
+
+def test_bounces_aimed_at_a_bright_reflector_keep_the_expectation():
+    """Every bounce aiming at the ballast with probability 0.25 (the weights of the next-event
+    estimates then use the mixture's density): the same E as plain cosine bounces within 4
+    combined standard errors. (The next-event weight left on the cosine density at the later
+    vertices made E_indirect 7 % high here, 5 standard errors.)"""
+    pts, nrm = np.array([[0.0, 0.0, 0.0], [0.4, 0.2, 0.0]]), np.tile([0.0, 0.0, 1.0], (2, 1))
+    g = _lamp_under_ballast(True).irradiance_stats(pts, nrm, paths=25000, seed=11)
+    c = _lamp_under_ballast(False).irradiance_stats(pts, nrm, paths=25000, seed=12)
+    for part, se in (("e_indirect", "se_indirect"), ("e_direct", "se_direct")):
+        assert np.all(np.abs(g[part] - c[part]) <= 4 * np.hypot(g[se], c[se])), (part, g[part], c[part])
+    assert np.all(c["e_indirect"] > 0.5 * c["e_direct"])
