@@ -96,7 +96,7 @@ class SolveSettings:
     lamp_samples: int = 256         # lamp patches for the lamp-side balance (0: every patch)
     memory_budget_bytes: int = 1 << 30  # stored form-factor rows; beyond it rows are recomputed
     accuracy: float | None = None   # direct stage: target relative RMS error (None: fixed settings)
-    lamp_stand_in: bool = False     # coarse stand-in for absorbing lamps in far exchange rows (opt-in)
+    lamp_stand_in: bool = True      # coarse stand-in for absorbing lamps in far exchange rows
     bright_gather: bool = True      # small bright objects gathered by focused views (radiosity.bright_objects)
 
 

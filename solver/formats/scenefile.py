@@ -11,9 +11,9 @@
     lamp_samples = 256         # lamp patches sampled for the lamp side of the balance; 0: all
     accuracy = 0.005           # direct stage: target relative RMS error (as the irradiance command's
                                # --tolerance); absent: the command's --tolerance or its default 0.005
-    lamp_stand_in = false      # true: a coarse stand-in for lamps that only absorb, in the exchange
-                               # rows far from them (faster; moves receiver patches that see a
-                               # bright surface through the lamp: docs/radiosity.md section 1)
+    lamp_stand_in = true       # a coarse stand-in for lamps that only absorb, in the exchange rows
+                               # far from them (false: their fine mesh in every row, slower;
+                               # docs/radiosity.md section 1)
     bright_gather = true       # false: small bright objects (a ballast) gathered in hemicube pixels
                                # like every other patch instead of by focused views (section 1, 5.)
     [[object]]
