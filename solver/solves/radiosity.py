@@ -65,7 +65,7 @@ from ..mesh import Mesh, bounding_sphere, is_closed, make_patches, triangle_geom
 from ..scene import Scene, SolveSettings, validate_scene
 from ..stats import summary
 from .accuracy import DEFAULT_TOLERANCE, TOLERANCE_RANGE
-from .direct import METHODS, RESOLUTION_RANGE, SceneContext, build_context, resolve_accuracy
+from .direct import METHODS, RESOLUTION_RANGE, SceneContext, _welded, build_context, resolve_accuracy
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
 LAMP_RESOLUTION = 64  # lamp-side hemicubes (self, objects, escaped); docs/radiosity.md: F_self at 64 vs 128
@@ -486,8 +486,7 @@ def bright_objects(objs, pat, bvals, points, n: int) -> dict:
 
 def _mesh_of(corners, name: str) -> Mesh:
     """A Mesh of triangles given by their corners (T, 3, 3), identical corners shared, order kept."""
-    verts, inv = np.unique(corners.reshape(-1, 3), axis=0, return_inverse=True)
-    return Mesh(verts, np.asarray(inv).reshape(-1, 3), name=name)
+    return Mesh(*_welded(corners), name=name)
 
 
 def _facing(points, normals, corners) -> np.ndarray:
@@ -904,7 +903,6 @@ def _scene_steps(scene, settings, workers, runner):
                     and can_block(objs[k].mesh, pts_for_test, 0.5 * d_off)]
         analytic = not blockers
         ectx = targets_context(pat.corners)
-        cull_p = closed_obj[pat.obj]
         dec["exchange"] = {
             "patches": n_ex, "shooting_patches": int(len(shooters)),
             "form_factors": ("analytic (exact point-to-triangle): no object can block a patch-to-patch ray"
