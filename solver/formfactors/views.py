@@ -164,6 +164,25 @@ def focused_views(points: np.ndarray, normals: np.ndarray, centre: np.ndarray,
     return views, qv, a
 
 
+def focused_bands(views: Views, qv: np.ndarray, a: np.ndarray, n: int):
+    """Focused views of more than BAND_PIXELS pixels cut into bands of rows, each its own view (its
+    own z-buffer), as hemicube_views cuts its faces: the lamp fills a focused view, so at n = 4096
+    one view's candidate pixels took 4.6 GB (five desk points peaked at 11.3 GB with the pilot,
+    issue 23); in bands of 2^20 pixels memory stays bounded. Every view gets the same number of
+    bands (the last ones may be empty), receiver-major. Returns (views, qv, a, bands per
+    receiver); up to n = 1024 (the focused ladder) nothing is cut."""
+    rows = max(1, BAND_PIXELS // n)
+    per = -(-n // rows)
+    if per == 1:
+        return views, qv, a, 1
+    start = np.tile(np.arange(per, dtype=np.int64) * rows, len(views))
+    rep = lambda x: np.repeat(x, per, axis=0)  # noqa: E731
+    banded = Views(origin=rep(views.origin), basis=rep(views.basis), x0=rep(views.x0),
+                   y0=rep(views.y0) + start * rep(views.dy), dx=rep(views.dx), dy=rep(views.dy),
+                   nx=rep(views.nx), ny=np.clip(rep(views.ny) - start, 0, rows))
+    return banded, rep(qv), rep(a), per
+
+
 def _active_pairs(points, normals, ctx):
     """Per receiver, the triangles that matter: emitting triangles facing the receiver, and (for an
     open emitter) its back-facing triangles and all occluder triangles as blockers; each only if
@@ -314,7 +333,7 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
     else:
         views, qv, a = focused_views(points, normals, ctx.centre, ctx.all_vertices,
                                      ctx.n_emit_vertices, n)
-        per = 1
+        views, qv, a, per = focused_bands(views, qv, a, n)
 
         def weight_fn(v, ix, iy):
             x = views.x0[v] + (ix + 0.5) * views.dx[v]
@@ -323,6 +342,8 @@ def projected_form_factors(points: np.ndarray, normals: np.ndarray, ctx, method:
             return np.maximum(cos_num, 0.0) * (views.dx[v] * views.dy[v] / np.pi) / (1 + x * x + y * y) ** 2
 
         near = focused_near(points, ctx, mask)
+        if per > 1:
+            near = np.repeat(near, per)
     vmask = np.repeat(mask, per, axis=0) if per > 1 else mask  # (B, T_all)
     pair_view, pair_tri = np.nonzero(vmask)
     stats = rasterize(views, qv, ctx.all_tri_idx, pair_view, pair_tri, weight_fn, near,
