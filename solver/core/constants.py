@@ -52,6 +52,11 @@ TOLERANCE_RANGE = (1e-4, 0.5)
 # line instead of the NaN tables and tracebacks of issue 23 (a flux of 1e308 lm).
 FLUX_RANGE = (1e-30, 1e30)  # lm or W
 EXITANCE_RANGE = (1e-60, 1e60)  # lm/m2 or W/m2 over the emitter's area
+# The largest coordinate a mesh or points file may hold (metres, after the unit): the form factors
+# take fourth powers of distances (r^4 in a point-source term), finite in float64 up to 1e77 m, and
+# 1e30 m (1e14 light-years) leaves that margin; beyond it issue 23's numpy overflow warnings and a
+# silent E = 0 (a point at 1e300 m) become one error line
+COORDINATE_MAX_M = 1e30
 
 # ---------------------------------------------------------------------------------------------
 # the resolution ladders the accuracy search walks (accuracy/search.py), in steps of 1.33x to 1.5x

@@ -88,9 +88,9 @@ def mesh_from_arrays(vertices, triangles, uv=None, name: str = "mesh") -> tuple[
     c = v[t]
     finite = np.isfinite(c).all(axis=(1, 2))
     n_nonfinite = int((~finite).sum())
-    cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-    edges2 = np.stack([((c[:, (k + 1) % 3] - c[:, k]) ** 2).sum(-1) for k in range(3)], axis=1)
-    with np.errstate(invalid="ignore", over="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite corners: dropped just below
+        cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        edges2 = np.stack([((c[:, (k + 1) % 3] - c[:, k]) ** 2).sum(-1) for k in range(3)], axis=1)
         good = finite & (np.linalg.norm(cross, axis=1) > DEGENERATE_REL * edges2.max(axis=1))
     n_degenerate = int((finite & ~good).sum())
     t = t[good]

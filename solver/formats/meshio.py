@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.constants import COORDINATE_MAX_M
 from ..core.errors import SolverError
 from ..core.mesh import CleanReport, Mesh, mesh_from_arrays
 from .numbers import strict_number_tokens
@@ -549,6 +550,20 @@ def _read_soup(path, data: bytes, suffix: str):
     return verts, index[tri_of_points], uv, extra
 
 
+def check_coordinates(path, xyz: np.ndarray, lineno=None) -> np.ndarray:
+    """xyz (metres) unless a finite coordinate exceeds COORDINATE_MAX_M (core/constants.py): then
+    one SolverError naming the file (and the line, given each row's line numbers). Non-finite
+    coordinates are left to the callers (a mesh drops their triangles, a points file refuses)."""
+    with np.errstate(invalid="ignore"):
+        big = np.isfinite(xyz) & (np.abs(xyz) > COORDINATE_MAX_M)
+    if big.any():
+        row = int(np.argmax(big.any(axis=1)))
+        where = f"line {lineno[row]}: " if lineno is not None else ""
+        raise SolverError(f"{path}: {where}coordinate {xyz[row][big[row]][0]:g} m is beyond "
+                          f"{COORDINATE_MAX_M:g} m, the range the solver computes with")
+    return xyz
+
+
 def read_mesh_report(path, unit: str = "m") -> tuple[Mesh, CleanReport]:
     """Read an OBJ, PLY, STL or 3DS mesh (lengths in `unit`, converted to metres), validated and
     cleaned by mesh_from_arrays; returns the mesh and the report of what was removed (for STL and
@@ -566,7 +581,8 @@ def read_mesh_report(path, unit: str = "m") -> tuple[Mesh, CleanReport]:
         verts, tris, uv = _read_ply(path, data)
     else:
         verts, tris, uv, extra = _read_soup(path, data, suffix)
-    mesh, report = mesh_from_arrays(verts * scale, tris, uv, name=Path(path).name)
+    mesh, report = mesh_from_arrays(check_coordinates(path, np.asarray(verts, np.float64) * scale), tris, uv,
+                                    name=Path(path).name)
     if extra is not None:
         report = MeshFileReport(**asdict(report), **extra)
     return mesh, report
@@ -670,7 +686,7 @@ def read_points_csv(path, unit: str = "m", warn=None) -> tuple[np.ndarray, np.nd
     zero = length <= 1e-12
     if zero.any():
         raise SolverError(f"{path}: line {lineno[np.argmax(zero)]}: zero-length normal")
-    return arr[:, :3] * scale, arr[:, 3:] / length[:, None]
+    return check_coordinates(path, arr[:, :3] * scale, lineno), arr[:, 3:] / length[:, None]
 
 
 def result_csv_text(points, normals, values) -> str:
