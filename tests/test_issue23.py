@@ -436,3 +436,11 @@ def test_focused_views_at_4096_are_cut_into_bounded_bands():
         live = banded.ny[b] > 0
         np.testing.assert_allclose(banded.y0[b][live], whole.y0[r] + rows_before[live] * whole.dy[r],
                                    rtol=0, atol=1e-12)
+
+
+def test_tiny_patch_size_is_refused_without_a_numpy_warning(folder, capsys):
+    """Found by tests/test_fuzz_cli.py: a patch size of 1e-137 m overflowed the int64 patch count
+    (a RuntimeWarning line and a garbage count in the message)."""
+    code, err = cli(capsys, "escape", "--emitter", folder / "cube.obj", "--patch-size", "1e-137")
+    refused(code, err, "patches")
+    assert "e+" in err[-1] and "RuntimeWarning" not in "\n".join(err), err

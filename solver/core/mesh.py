@@ -334,11 +334,13 @@ def make_patches(mesh: Mesh, max_edge_m: float | None = None) -> Patches:
             raise SolverError(f"patch size must be a positive length, got {max_edge_m}")
         longest = np.sqrt(np.max([((corners[:, (k + 1) % 3] - corners[:, k]) ** 2).sum(-1)
                                   for k in range(3)], axis=0))
-        n_per = np.maximum(1, np.ceil(longest / max_edge_m - 1e-9)).astype(np.int64)
-        total = int((n_per.astype(np.float64) ** 2).sum())
+        with np.errstate(over="ignore"):  # counted in float first: a tiny size overflowed int64
+            n_float = np.maximum(1.0, np.ceil(longest / max_edge_m - 1e-9))
+            total = float((n_float ** 2).sum())
         if total > MAX_PATCHES:
-            raise SolverError(f"{mesh.name}: patch size {max_edge_m:g} m would make {total} patches "
+            raise SolverError(f"{mesh.name}: patch size {max_edge_m:g} m would make {total:.3g} patches "
                               f"(limit {MAX_PATCHES}); choose a larger patch size")
+        n_per = n_float.astype(np.int64)
     out_c, out_p, out_uv = [], [], []
     for n in np.unique(n_per):
         sel = np.nonzero(n_per == n)[0]
