@@ -448,7 +448,9 @@ def test_escape_at_the_extremes(lamp):
 # ---------------------------------------------------------------------------------------------
 
 def test_emitter_wholly_below_the_horizon():
-    """C3 of view_factors.md section 2, and spheres below or tangent to the plane from below: exactly 0."""
+    """Case C3 of references/closed_forms.case_horizon (the emitter wholly below the horizon,
+    where abs() of Lambert's signed edge sum would give 0.028), and spheres below or tangent to the
+    plane from below: exactly 0."""
     c3 = cf.case_horizon("C3")
     scenes = [(mesh(c3.vertices, c3.triangles), c3.point, c3.normal)]
     for h in (-2.0, -1.0):
@@ -474,8 +476,8 @@ def test_emitter_edge_on():
 
 @pytest.mark.parametrize("name", ["C1", "C2"])
 def test_emitter_straddling_the_horizon(name):
-    """view_factors.md section 2 C1 (half below) and C2 (tilted normal). Reference: Lambert's formula
-    on the clipped polygon (closed_forms.lambert_polygon, independent of the solver; it matches the
+    """Cases C1 (half below) and C2 (tilted normal) of references/closed_forms.case_horizon.
+    Reference: Lambert's formula on the clipped polygon (closed_forms.lambert_polygon, independent of the solver; it matches the
     printed 0.0278553824 = 2 Modest #11 and 0.2893651944 to their 10 decimals). analytic to 1e-9;
     the projected methods within aliasing_tol (the unit emitter spans about N/4 pixels at distance
     1 to 1.5); paper is biased (README) and only checked for finiteness."""

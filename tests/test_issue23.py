@@ -78,7 +78,8 @@ def listing(folder):
 def test_hemicube_ladder_top_warns_once_per_line_even_quiet(folder, capsys):
     """Item 1 (fixed on main: the ladder stops at its top, decisions['warnings']): the command
     prints each warning as one `warning: ` line, with --quiet too (a warning is not progress)."""
-    code, err = cli(capsys, *irr(folder, "--method", "hemicube", "--tolerance", "1e-4", "--quiet", "--json", folder / "s.json"))
+    code, err = cli(capsys, *irr(folder, "--method", "hemicube", "--tolerance", "1e-4", "--quiet",
+                                 "--json", folder / "s.json"))
     assert code == 0, err
     warnings = json.loads((folder / "s.json").read_text())["decisions"]["warnings"]
     assert warnings, "the cube at the default tolerance tops the hemicube ladder"

@@ -2,7 +2,8 @@
 
 Writes go through the OpenEXR Python bindings (pip `openexr` 3.x) when importable, otherwise
 through OpenImageIO, which official Blender builds bundle (Blender's own UV-layout exporter uses
-it the same way); see /work/shared/notes/blender.md section 6. One channel "Y", ZIP compression,
+it the same way: scripts/addons_core/io_mesh_uv_layout/export_uv_png.py); the OpenEXR bindings'
+API is AcademySoftwareFoundation/openexr's src/wrappers/python/README.md. One channel "Y", ZIP compression,
 custom header attributes (str, int, float; EXR stores float attributes as 32-bit floats, so pass a
 str for more than 7 significant digits). Files are written atomically (temp name + rename).
 """
@@ -109,7 +110,8 @@ def _write_oiio(oiio, tmp, img, attrs):
     out = oiio.ImageOutput.create(tmp)
     if out is None or not out.open(tmp, spec):
         raise SolverError(f"cannot write EXR: {oiio.geterror()}")
-    # OIIO needs a 3-D (H, W, C) array: a 2-D one was silently scrambled (blender.md 6.2)
+    # OIIO needs a 3-D (H, W, C) array: a 2-D one was silently scrambled (checked with OIIO 3.0.9
+    # of the bpy 5.0.1 wheel)
     ok = out.write_image(np.ascontiguousarray(img[:, :, None]))
     out.close()
     if not ok:

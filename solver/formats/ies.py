@@ -1,7 +1,8 @@
 """IES LM-63 photometric files (Type C): writer (LM-63-2019) and reader (1986 ... 2019).
 
-Layout and conventions: /work/shared/reference/photometry.md section 2 (sources [L02], [RAD],
-[ERS], [ADSK] there). What is written:
+Layout and conventions: ANSI/IES LM-63-2002 and LM-63-2019 (section 3, definitions); Radiance's
+ies2rad.c 2.36 (LBNL-ETA/Radiance); eulumdat-rs (holg/eulumdat-rs, ies.rs); Autodesk's "About IES
+Standard File Format" (LM-63-1991 wording); docs/photometry.md. What is written:
 
 - line 1 "IES:LM-63-2019"; the required keywords [TEST] [TESTLAB] [ISSUEDATE] [MANUFAC], then
   [LUMCAT] [LUMINAIRE] [LAMP] [FILEGENINFO] and [OTHER] lines stating the coordinate convention;
@@ -54,7 +55,7 @@ class IesData:
 
     @property
     def intensity_cd(self) -> np.ndarray:
-        """Candela: value x multiplier x ballast factor (photometry.md section 2)."""
+        """Candela: value x multiplier x ballast factor (LM-63-2002 section 3)."""
         return self.candela * self.multiplier * self.ballast_factor
 
 
@@ -123,7 +124,7 @@ def ies_text(c_deg, gamma_deg, intensity_cd, symmetry: str, *, keywords: dict,
     lines.append(f"1 {FILE_GENERATION_SIMULATION:.5f} {input_watts:.6g}")
     lines += _wrap_numbers(gamma_deg, "{:.6g}")
     lines += _wrap_numbers(h, "{:.6g}")
-    for i in idx:  # each horizontal slice on new lines [ADSK]
+    for i in idx:  # each horizontal slice on new lines (Autodesk, "About IES Standard File Format")
         lines += _wrap_numbers(table[i], "{:.7g}")
     too_long = [ln for ln in lines if len(ln) > MAX_LINE]
     if too_long:
@@ -134,7 +135,7 @@ def ies_text(c_deg, gamma_deg, intensity_cd, symmetry: str, *, keywords: dict,
 def parse_ies(text: str, source: str = "IES") -> IesData:
     """Read an LM-63 file (1986 without a first label line, 1991, 1995, 2002, 2019). TILT=INCLUDE
     data is skipped; TILT=<file> is accepted (the file is not read). Delimiters: spaces, commas,
-    line ends [L02]."""
+    line ends (LM-63-2002 section 3)."""
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if not lines or not lines[0].strip():
         raise SolverError(f"{source}: empty IES file")
@@ -200,7 +201,7 @@ def read_ies(path) -> IesData:
 
 
 def ies_symmetry(data: IesData) -> str:
-    """The symmetry the horizontal angle set implies (photometry.md section 2)."""
+    """The symmetry the horizontal angle set implies (LM-63-2002 section 3)."""
     h = data.horizontal_deg
     if len(h) == 1:
         return "rotational"

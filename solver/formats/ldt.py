@@ -1,6 +1,8 @@
 """EULUMDAT (.ldt) photometric files: writer and reader.
 
-Layout: /work/shared/reference/photometry.md section 3 (sources [AGI], [LDT], [ERS] there). One
+Layout: the EULUMDAT format as AGi32's documentation (docs.agi32.com, IESNA file format and
+Photometric Toolbox pages) and helios32.com/Eulumdat.htm describe it, with eulumdat-rs
+(holg/eulumdat-rs, parser.rs) as a reader; docs/photometry.md. One
 field per line, CR LF. Intensities in cd per 1000 lm of lamp flux (cd/klm). What is written:
 
 - Ityp 1 (point source, vertical-axis symmetry) for a rotational table, else 3; Isym 0 (none),
@@ -48,12 +50,12 @@ class LdtData:
 
     @property
     def lamp_flux_lm(self) -> float:
-        """Total lamp flux: line 26c is each set's total flux [AGI]."""
+        """Total lamp flux: line 26c is each set's total flux (AGi32's EULUMDAT page)."""
         return float(sum(s["flux_lm"] for s in self.lamp_sets))
 
 
 def stored_planes(mc: int, isym: int) -> np.ndarray:
-    """0-based indices of the C planes stored for a symmetry indicator ([LDT] Mc1 ... Mc2)."""
+    """0-based indices of the C planes stored for a symmetry indicator (helios32.com/Eulumdat.htm: Mc1 ... Mc2)."""
     if isym == 0:
         return np.arange(mc)
     if isym == 1:
@@ -120,7 +122,7 @@ def ldt_text(c_deg, gamma_deg, intensity_cd, symmetry: str, *, lamp_flux_lm: flo
 
 
 def parse_ldt(text: str, source: str = "LDT") -> LdtData:
-    """Read an EULUMDAT file (',' accepted as the decimal separator [ERS])."""
+    """Read an EULUMDAT file (',' accepted as the decimal separator, as eulumdat-rs reads it)."""
     ln = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
     def num(i, what):
@@ -163,7 +165,7 @@ def read_ldt(path) -> LdtData:
 
 def expand_ldt(data: LdtData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C angles, gamma angles, candela (Mc, Ng)) on all Mc planes: the stored planes mirrored by
-    the symmetry, candela = value x lamp flux / 1000 x conversion factor (photometry.md section 3)."""
+    the symmetry, candela = value x lamp flux / 1000 x conversion factor (helios32.com/Eulumdat.htm)."""
     cd = data.cd_klm * data.lamp_flux_lm / 1000.0 * data.conversion
     mc, c = data.mc, data.c_deg
     step = c[1] - c[0] if mc > 1 else 360.0
