@@ -445,3 +445,19 @@ def test_tiny_patch_size_is_refused_without_a_numpy_warning(folder, capsys):
     code, err = cli(capsys, "escape", "--emitter", folder / "cube.obj", "--patch-size", "1e-137")
     refused(code, err, "patches")
     assert "e+" in err[-1] and "RuntimeWarning" not in "\n".join(err), err
+
+
+def test_sweep_with_hemicube_prints_its_variants_warnings(tmp_path, capsys):
+    """Item 1 in the sweep: `irradiance = {method = "hemicube"}` printed three tracebacks despite
+    --quiet. Now exit 0, no traceback, and each variant's warnings as `warning: vNN ...` lines (at
+    resolution 8 the spiral is under 2 pixels across from some receivers)."""
+    pytest.importorskip("distributed")
+    (tmp_path / "pts.csv").write_text("x,y,z,nx,ny,nz\n0,0,-0.5,0,0,1\n0.1,0.05,-0.5,0,0,1\n"
+                                      "-0.2,0.1,-0.5,0,0,1\n3,0,-0.5,0,0,1\n")
+    path = sweep_file(tmp_path, measure_extra='irradiance = {method = "hemicube", resolution = 8}')
+    path.write_text(path.read_text().replace("escape = {max_samples = 50, resolution = 16}", "escape = false"))
+    code, err = cli(capsys, "sweep", path, "--out", tmp_path / "out", "--quiet", "--workers", "1")
+    assert code == 0, err
+    assert err and all(ln.startswith("warning: v01 ") for ln in err), err
+    assert "resolution of at least" in err[0]
+    assert (tmp_path / "out" / "results.csv").exists()
