@@ -461,3 +461,35 @@ def test_sweep_with_hemicube_prints_its_variants_warnings(tmp_path, capsys):
     assert err and all(ln.startswith("warning: v01 ") for ln in err), err
     assert "resolution of at least" in err[0]
     assert (tmp_path / "out" / "results.csv").exists()
+
+
+def _floor_scene(folder, floor_name="Floor"):
+    write_obj(folder / "floor.obj", Mesh(np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0.0]]),
+                                         np.array([[0, 1, 2], [0, 2, 3]]), None, "floor"))
+    (folder / "s.toml").write_text(_scene_text([
+        ("Lamp", "cube.obj", "emitter", "flux_lm = 900"),
+        (floor_name, "floor.obj", "receiver", "reflectance = 0.2\npatch_size = 1.0")]))
+    return folder / "s.toml"
+
+
+def test_scene_with_a_251_character_receiver_name(folder, capsys):
+    """The scene's file <name>.csv of 251 characters: written (its temporary fits NAME_MAX)."""
+    name = "F" * 247
+    code, err = cli(capsys, "scene", _floor_scene(folder, name), "--out", folder / "o", "--quiet", "--workers", "1")
+    assert code == 0, err
+    assert sorted(os.listdir(folder / "o")) == sorted([name + ".csv", "summary.json"])
+
+
+def test_scene_write_failure_leaves_no_output_folder(folder, capsys, monkeypatch):
+    """A write error at the end of a scene run: one error line and no output folder left behind
+    (the scene left an empty one)."""
+    from solver.formats import output
+    path = _floor_scene(folder)
+
+    def full(src, dst):
+        raise OSError(28, "No space left on device", str(dst))
+
+    monkeypatch.setattr(output.os, "replace", full)
+    refused(*cli(capsys, "scene", path, "--out", folder / "o" / "deeper", "--quiet", "--workers", "1"),
+            "No space left")
+    assert not (folder / "o").exists()
