@@ -23,6 +23,13 @@ from solver.core.mesh import Mesh
 from solver.formats.meshio import write_obj
 
 ROOT = Path(__file__).absolute().parent.parent
+try:
+    import distributed  # noqa: F401
+    HAS_DASK = True
+except ImportError:
+    HAS_DASK = False
+# the sweep command needs dask.distributed before it reads the file (tests/test_sweep.py does the same)
+needs_dask = pytest.mark.skipif(not HAS_DASK, reason="dask.distributed is not installed")
 OFFICE = ROOT / "blend_scenes" / "office"
 
 
@@ -194,6 +201,7 @@ def sweep_file(folder, lamp_extra="[lamp.vary]\nturns_per_strand = [2.0]", measu
     return path
 
 
+@needs_dask
 @pytest.mark.parametrize("lamp_extra,measure_extra,fragment", [
     ("[lamp.vary]\nturns_per_strand = [2.0]", "tolerance = 0.99", "tolerance"),
     ("[lamp.vary]\nturns_per_strand = [2.0]", "tolerance = 1", "tolerance"),
@@ -216,6 +224,7 @@ def test_sweep_file_mistakes_are_refused_up_front(tmp_path, capsys, lamp_extra, 
     assert not out.exists()
 
 
+@needs_dask
 @pytest.mark.parametrize("content,fragment", [("garbage\n", "bad.obj"),
                                               ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "bad.obj")])
 def test_sweep_lamp_mesh_refused_naming_the_users_file(tmp_path, capsys, content, fragment):
@@ -227,6 +236,7 @@ def test_sweep_lamp_mesh_refused_naming_the_users_file(tmp_path, capsys, content
     assert not (tmp_path / "out").exists()
 
 
+@needs_dask
 def test_sweep_refuses_to_overwrite_its_own_input(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
