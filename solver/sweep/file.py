@@ -95,9 +95,9 @@ def _generator_variants(path, lamp: dict, variant_tables) -> tuple[list, list]:
     fixed = {k: _param_value(path, name, k, v, defaults) for k, v in fixed.items()}
     if "vary" in lamp and variant_tables:
         raise _err(path, "use either [lamp.vary] (a grid) or [[variant]] tables, not both")
-    if not vary and not variant_tables:
-        raise _err(path, "[lamp.vary] is empty or missing and there is no [[variant]] table: nothing to "
-                         "sweep (give [lamp.vary] lists of values or [[variant]] tables)")
+    if "vary" in lamp and not vary:  # without the table: the one lamp of [lamp.fixed]
+        raise _err(path, "[lamp.vary] is empty: nothing to vary (give it lists of values, use [[variant]] "
+                         "tables, or leave it out to measure the one lamp of [lamp.fixed])")
     combos = []
     if variant_tables:
         for i, table in enumerate(variant_tables):
