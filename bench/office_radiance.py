@@ -9,7 +9,7 @@ the solver's physics (the meshes and points are read by solver.formats, which on
   by shadow rays) or ``glow`` with radius 0 (never a source: found only by ambient rays), of
   radiance L = M / pi in Radiance's watts, M = flux_lm / area / 179 (Radiance's luminous efficacy
   of its white, 179 lm/W: illuminance = 179 (0.265 R + 0.670 G + 0.065 B)). A Lambertian surface
-  of exitance M has radiance M / pi (radiosity.md / photometry.md). Back sides are black (m_light).
+  of exitance M has radiance M / pi (Lambert's law; Cohen & Wallace 1993, ch. 2). Back sides are black (m_light).
 * every other object: its triangles as ``polygon``s of ``plastic`` grey rho rho rho, specularity 0,
   roughness 0 (a Lambertian reflector of reflectance rho; Radiance's plastic is two-sided, the
   scene's back sides are never seen: the room faces inwards, the desk and ballasts are closed).

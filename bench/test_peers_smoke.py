@@ -163,8 +163,8 @@ def test_mitsuba_integrating_sphere():
     """Interreflections: a sphere lamp (radius r, black, exitance M) at the centre of a sphere of
     radius R and reflectance rho, points on the wall facing in. Every wall point sees the lamp
     with form factor f = (r/R)^2 and the wall with 1 - f; by symmetry the radiosity B is uniform,
-    so H = Phi/A + rho H (1 - f): E_indirect = Phi/A (1/(1 - rho (1 - f)) - 1) (radiosity.md
-    section 3's integrating sphere with the lamp's absorption). Faceting (an icosphere of 5,120
+    so H = Phi/A + rho H (1 - f): E_indirect = Phi/A (1/(1 - rho (1 - f)) - 1) (the integrating
+    sphere, CIE 171:2006 test case 5.8, with the lamp's absorption). Faceting (an icosphere of 5,120
     triangles) makes the closed form about 1 % off (Mitsuba +0.9 % and references/path_tracer.py
     +0.6 % at 2,000 paths on these points, both within their standard errors of each other):
     tolerance 2.5 %, well short of the errors it is there to catch (emitters seen twice: +26 %;

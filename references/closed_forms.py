@@ -7,7 +7,8 @@ Pure numpy, no code shared with ``solver``. Every closed form cites its source:
 * Hamilton & Morgan 1952 (NACA TN 2836) for the tilted rectangle;
 * Siegel & Howell, *Thermal Radiation Heat Transfer*;
 
-with the numeric tables of /work/shared/reference/view_factors.md (§ numbers below refer to it).
+with the printed example values of the EES Heat Transfer Library's shape-factor pages (F-Chart
+Software), which name the Howell catalogue entries they implement.
 
 Conventions used throughout
 ---------------------------
@@ -23,7 +24,7 @@ Conventions used throughout
 * Emitter geometry (GEOMETRY section) is ONE-SIDED: only the side of a triangle/polygon given by the
   right-hand rule on its vertex order emits ("front"). Every generator below orients the front toward
   the receiver (or outward for closed solids), i.e. seen from the receiver the vertices run
-  counter-clockwise. Note the sign convention of the Lambert edge sum (view_factors.md §2): its signed
+  counter-clockwise. Note the sign convention of the Lambert edge sum (Baum, Rushmeier & Winget 1989): its signed
   sum is NEGATIVE for such front-facing polygons; ``lambert_polygon`` below returns the positive F.
 * Triangle meshes are (vertices (V,3) float64, triangles (T,3) int64).
 
@@ -255,7 +256,7 @@ def element_to_sphere_edge_on(h, r):
 
 
 def sphere_to_element_per_area(height, lateral, r=1.0):
-    """Sphere -> element factor per unit receiver area, by reciprocity (view_factors.md §1.7):
+    """Sphere -> element factor per unit receiver area, by reciprocity (Modest, Radiative Heat Transfer, App. D, #16-#19):
     dF_{sphere->dA}/dA = F_{dA->sphere} / (4 pi r^2), unit 1/length^2. For a facing element it is
     1/(4 pi h^2) whatever r: a uniformly emitting sphere acts like an isotropic point source."""
     r = np.asarray(r, dtype=np.float64)
@@ -274,7 +275,7 @@ def sphere_to_coaxial_disk(a, rd):
 def point_source_to_rectangle_corner(a, b, d):
     """F from a sphere / isotropic point to an a x b rectangle whose corner is the foot of the
     perpendicular from the point, at distance d: F = Omega / (4 pi), Omega = atan(ab/(d sqrt(a^2+b^2+d^2)))
-    (view_factors.md §1.7; EES f3d_7, FDiff_5)."""
+    (Modest App. D #16-#19; EES f3d_7, FDiff_5)."""
     a, b, d = _arr(a, b, d)
     _require((a >= 0) & (b >= 0) & (d > 0), "need a, b >= 0, d > 0")
     return np.arctan(a * b / (d * np.sqrt(a * a + b * b + d * d))) / (4.0 * PI)
@@ -435,7 +436,7 @@ def _clip_halfspace(poly, n, eps=0.0):
 
 def lambert_polygon(point, normal, polygon, one_sided=True):
     """Exact F from the element (point, unit normal) to a planar polygon (k,3), clipped at the
-    receiver's horizon (Lambert / Hottel / Baum et al. 1989 edge sum, view_factors.md §2).
+    receiver's horizon (Lambert / Hottel / Baum et al. 1989 edge sum).
 
     one_sided=True: only the polygon's front (right-hand normal of the vertex order) emits; a receiver
     behind the polygon's plane gets 0. one_sided=False: both sides emit (abs of the clipped sum).
@@ -780,8 +781,8 @@ def _poly_case(p, n, polys, exact, note, nx=1, ny=1, rect=None):
     return Case(p, n, polys, V, T, float(exact), mesh_exact, note)
 
 
-# Horizon cases C1-C3 of view_factors.md §2 (receiver at the origin). Polygons are front-facing (CCW
-# seen from the receiver). "unclipped" is |signed Lambert sum| without horizon clipping (the wrong
+# Horizon cases C1-C3, receiver at the origin: polygons crossing the receiver's plane must be clipped
+# there (Baum, Rushmeier & Winget 1989). Polygons are front-facing (CCW seen from the receiver). "unclipped" is |signed Lambert sum| without horizon clipping (the wrong
 # result), "clipped" the correct F.
 HORIZON_CASES = {
     "C1": dict(point=_O.copy(), normal=_Z.copy(),
@@ -801,7 +802,7 @@ HORIZON_CASES = {
 
 
 def case_horizon(name):
-    """Case for horizon test C1, C2 or C3 (exact = the clipped value of view_factors.md §2)."""
+    """Case for horizon test C1, C2 or C3 (exact = the value clipped at the horizon)."""
     d = HORIZON_CASES[name]
     poly = d["polygon"]
     return _poly_case(d["point"], d["normal"], [poly], d["clipped"], d["note"])

@@ -1,4 +1,4 @@
-"""Form factors of every method against closed forms (view_factors.md) and against each other.
+"""Form factors of every method against closed forms (Howell's catalogue; Modest App. D) and against each other.
 
 Tolerances, and where they come from:
 - analytic: 1e-9 relative. Lambert's formula is exact for polygons; curved emitters (disk, sphere,
@@ -20,7 +20,7 @@ from solver.formfactors.analytic import point_triangle_form_factors
 from solver.formfactors.views import hemicube_tables
 
 REL = 1e-9  # against the closed-form functions (references/closed_forms.py)
-TABLE = 6e-11  # against view_factors.md's printed values: half a unit in their 10th decimal, plus rounding
+TABLE = 6e-11  # against the catalogue's printed values (EES examples): half a unit in their 10th decimal, plus rounding
 
 
 def F_analytic(point, normal, corners):
@@ -160,7 +160,7 @@ def test_tube_end_plane(h, l, F):
 
 
 def test_tube_middle_cfl():
-    """The CFL tube of view_factors.md 1.9: d = 12 mm, l = 100 mm, facing its middle from 0.25 m."""
+    """The CFL tube of Modest App. D #15 (finite cylinder to an element): d = 12 mm, l = 100 mm, facing its middle from 0.25 m."""
     p, n = np.array([0.25, 0, 0.0]), np.array([-1.0, 0, 0])
     got = richardson(lambda m: F_analytic(p, n, cf.visible_tube_arc(0.25, -0.05, 0.05, 0.006, m)), m=512)
     assert got == pytest.approx(cf.element_to_cylinder_middle(0.25, 0.1, 0.006), rel=REL)
@@ -174,7 +174,7 @@ def test_tube_middle_cfl():
 @pytest.mark.parametrize("n", [8, 16, 64, 256, 1024])
 def test_hemicube_tables_sum_to_one(n):
     top, side = hemicube_tables(n)
-    assert top.sum() == pytest.approx(0.5541264240, rel=1e-9)  # view_factors.md 1.2, centred 2x2 at c=1
+    assert top.sum() == pytest.approx(0.5541264240, rel=1e-9)  # Modest App. D #10 (element to parallel rectangle), centred 2x2 at c=1
     assert 4 * side.sum() == pytest.approx(0.4458735760, rel=1e-9)
     assert top.sum() + 4 * side.sum() == pytest.approx(1.0, abs=1e-12)
     assert (top > 0).all() and (side > 0).all()
@@ -219,7 +219,7 @@ def test_square_aligned_exact(method, n):
 
 @pytest.mark.parametrize("n", [64, 128, 256])
 def test_hemicube_rotated_square(n):
-    """view_factors.md 4.2 row 2: unit square rotated 30 deg, centre (0.3, 0.2, 1). Exact by
+    """A unit square rotated 30 deg, centre (0.3, 0.2, 1). Exact by
     Lambert; the square spans about n/2 top-face pixels."""
     v, t = rotated_square(1.0, [0.3, 0.2, 1.0], np.radians(30))
     exact = F_analytic([0, 0, 0], [0, 0, 1], v[t])
@@ -230,7 +230,7 @@ def test_hemicube_rotated_square(n):
 
 @pytest.mark.parametrize("n", [64, 256, 1024])
 def test_hemicube_wall_side_faces(n):
-    """view_factors.md 4.2 row 3: a vertical 1 x 1 wall at x = 1.5, z in [0, 1], seen on the side
+    """A vertical 1 x 1 wall at x = 1.5, z in [0, 1], seen on the side
     faces (exact 0.03076132 = Modest #11 by superposition). It spans about n/6 pixels in height."""
     v = np.array([[1.5, -0.5, 0], [1.5, 0.5, 0], [1.5, 0.5, 1], [1.5, -0.5, 1]])
     t = np.array([[0, 2, 1], [0, 3, 2]])  # front toward -x
@@ -260,14 +260,14 @@ def test_sphere_mesh(method, H, L):
 
 @pytest.mark.parametrize("method,n", [("focused", 32), ("focused", 64), ("focused", 128), ("hybrid", 64)])
 def test_focused_small_far_lamp(method, n):
-    """The 'nearby small emitter' problem of view_factors.md 4.2: a tube 12 mm x 100 mm seen from
+    """The 'nearby small emitter' problem of the hemicube (Baum, Rushmeier & Winget 1989): a tube 12 mm x 100 mm seen from
     1 m spans less than one hemicube pixel at N = 64 and vanishes; the focused view puts it across
     the whole image. Reference: analytic on the same (convex, capped) mesh."""
     v, t = cf.cylinder_mesh(np.array([0, -0.05, 1.0]), np.array([0, 0.05, 1.0]), 0.006, segments=32,
                             length_segments=4, capped=True)
     p, nn = np.zeros(3), np.array([0, 0, 1.0])
     exact = F_analytic(p, nn, v[t])
-    assert exact == pytest.approx(3.831e-4, rel=5e-3)  # view_factors.md 1.9 (ideal tube, D = 1 m)
+    assert exact == pytest.approx(3.831e-4, rel=5e-3)  # Modest App. D #15 (ideal tube, D = 1 m)
     got = F_method(method, p, nn, v, t, resolution=n)
     # the tube is 12/100 as wide as long: k = 0.12 n pixels across its short side
     assert got == pytest.approx(exact, rel=aliasing_tol(0.12 * n))

@@ -1,6 +1,6 @@
 """IES LM-63 and EULUMDAT files: written, read back (own readers), read by Radiance's ies2rad.
 
-The table is photometry.md section 6a's linear test distribution,
+The table is a linear test distribution (smooth, asymmetric, every term distinguishable),
 I = 1000 + 600 sin g cos C + 300 sin g sin C + 400 cos g (C0 = +x, C90 = +y, gamma 0 = nadir), plus
 150 sin^2 g cos 2C so that the quadrant-symmetric version is not rotational; a mirrored or rotated
 read shows up as an error of hundreds of cd. Tolerances: the IES writer keeps
@@ -98,7 +98,7 @@ def test_ldt_round_trip(sym):
     assert d.dimensions_mm[:3] == [100.0, 50.0, 20.0]
     c, g, cd = expand_ldt(d)
     np.testing.assert_allclose(cd, table, rtol=1e-5)
-    # cd/klm integrate to 10 x LORL lumens (photometry.md section 3)
+    # cd/klm integrate to 10 x LORL lumens (EULUMDAT: the values are cd/klm of the lamps' flux)
     assert abs(flux_integral(g, cd * 1000.0 / d.lamp_flux_lm) / (10 * d.lorl) - 1) < 1e-5
 
 

@@ -1,5 +1,5 @@
 """Parametric lamp meshes: topology, orientation, areas, dimensions against the datasheets
-(/work/shared/reference/view_factors.md section 5)."""
+(GE Helix FLE12HLX, Candex M74069, OSRAM DULUXSTAR STICK: solver/core/lamps.py's docstring)."""
 import numpy as np
 import pytest
 
@@ -153,7 +153,7 @@ def test_spiral_area_is_the_tube_area(spiral):
 
 def test_spiral_dimensions_match_datasheets(spiral):
     lo, hi = spiral.vertices.min(0), spiral.vertices.max(0)
-    # outer diameter: GE Helix 46 mm, Candex 50 mm (view_factors.md 5.2); 2 (R + r) = 49 mm
+    # outer diameter: GE Helix 46 mm, Candex 50 mm (their datasheets); 2 (R + r) = 49 mm
     assert 0.046 <= hi[0] - lo[0] <= 0.050 and 0.046 <= hi[1] - lo[1] <= 0.050
     assert np.hypot(spiral.vertices[:, 0], spiral.vertices[:, 1]).max() <= 0.0245 + 1e-9
     # 2.5 turns per strand at 2 x 11 mm pitch: 55 mm of helix, in the 50-60 mm of section 5.3

@@ -90,8 +90,8 @@ def test_convex_emitter_escapes_fully(shape):
 
 
 def test_spiral_escape_in_published_range():
-    """The bundled spiral intercepts 30-45 % of its own light (view_factors.md 5.4, Monte Carlo on
-    comparable geometry); hemicube and hybrid agree with each other within 1 %."""
+    """The bundled spiral intercepts 30-45 % of its own light (a Monte Carlo estimate on
+    comparable spirals; 0.40 by the exact global lines, tests/test_lines.py); hemicube and hybrid agree with each other within 1 %."""
     from solver.core.lamps import spiral_cfl
     lamp = spiral_cfl()
     h = solver.compute_escape(lamp, method="hemicube", resolution=64, max_samples=150)

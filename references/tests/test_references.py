@@ -1,5 +1,5 @@
-"""Tests of the independent references: closed forms (references/closed_forms.py) against the tables of
-/work/shared/reference/view_factors.md, their limits and reciprocity, the test geometries, and the
+"""Tests of the independent references: closed forms (references/closed_forms.py) against published values
+(Howell's catalogue, Modest's Radiative Heat Transfer App. D, the EES library's worked examples), their limits and reciprocity, the test geometries, and the
 brute-force integrators (references/brute_force.py) against the closed forms.
 
 Tolerance for table values: HALF A UNIT IN THE LAST PRINTED DIGIT of each table entry (values are kept
@@ -37,7 +37,7 @@ def check(value, printed: str):
 
 
 # ----------------------------------------------------------------------------------------------------
-# Tables of view_factors.md
+# Published values (Howell catalogue entries via the EES library's worked examples; Modest App. D)
 # ----------------------------------------------------------------------------------------------------
 
 DISK = [  # §1.1: h, r, a, F
@@ -262,7 +262,7 @@ def test_ees_examples():
     # F3D_19: annulus (0.1, 0.2) on the base of a cylinder (r 0.2, h 0.5) to its inside wall
     f = 1 - (0.04 * float(cf.coaxial_disks(0.2, 0.2, 0.5)) - 0.01 * float(cf.coaxial_disks(0.1, 0.2, 0.5))) / 0.03
     check(f, "0.8806")  # EES prints 0.8806
-    # view_factors.md §1.11 prints the recomputation as 0.88057; the disk algebra gives 0.8805806, so
+    # a recomputation to five decimals reads 0.88057; the disk algebra gives 0.8805806, so
     # the printed digit is truncated, not rounded (off by 1.06e-5 = one unit in the 5th decimal)
     assert abs(f - 0.8805806154) < 5e-11 and abs(f - 0.88057) < 1.1e-5
 

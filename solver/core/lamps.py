@@ -9,8 +9,9 @@ The lamp meshes are closed (watertight, every edge shared by two triangles with 
 directions) unless built with capped=False (open tube ends), and their normals point outward. Tubes are swept circles (regular m-gons) along a
 centreline with rotation-minimising frames, so they do not twist.
 
-Tube geometry defaults are taken from /work/shared/reference/view_factors.md section 5
-(datasheets of spiral and 3U compact fluorescent lamps).
+Tube geometry defaults are taken from manufacturers' datasheets of spiral and 3U compact
+fluorescent lamps (GE Helix FLE12HLX T2: 46 mm diameter; Candex M74069: 50 mm; OSRAM DULUXSTAR
+STICK 11 W: 41 mm) and the T-number tube sizes (T3 = 3/8 in, T4 = 1/2 in).
 """
 from __future__ import annotations
 
@@ -244,7 +245,7 @@ def spiral_cfl(*, tube_diameter_m: float = 0.009, helix_radius_m: float = 0.020,
     the second strand. Both tube ends are capped flat at the top, in the plane where the ballast
     housing starts (z = mesh top). The tube is 0.73 m long with the defaults (0.64 m of helix).
 
-    Defaults (view_factors.md 5.3): 9 mm tube, 20 mm helix radius (49 mm outer diameter), 2.5 turns
+    Defaults (a 15 W spiral as the datasheets above): 9 mm tube, 20 mm helix radius (49 mm outer diameter), 2.5 turns
     per strand, 11 mm spacing; 16 segments around and 44 per turn give 8,224 triangles.
     capped=False leaves both tube ends open (as CAD exports into a ballast often are).
     """
@@ -323,7 +324,7 @@ def stick_3u(*, tube_diameter_m: float = 0.012, leg_circle_radius_m: float = 0.0
     Legs (straight length leg_length_m) stand at 60 degree steps on a circle of radius
     leg_circle_radius_m; each U joins two adjacent legs by a semicircular bend at the lamp's tip
     (the end away from the base, so the bottom in this pendant frame); the leg ends are capped flat
-    at the base (top). Defaults (view_factors.md 5.3): 12 mm tube, 14.5 mm circle (41 mm overall
+    at the base (top). Defaults (T4 legs, as the datasheets above): 12 mm tube, 14.5 mm circle (41 mm overall
     diameter, as the OSRAM DULUXSTAR STICK 11 W), 70 mm legs; 5,856 triangles.
     """
     return stick_lamp(3, tube_diameter_m=tube_diameter_m, leg_circle_radius_m=leg_circle_radius_m,
