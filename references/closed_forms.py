@@ -782,8 +782,9 @@ def _poly_case(p, n, polys, exact, note, nx=1, ny=1, rect=None):
 
 
 # Horizon cases C1-C3, receiver at the origin: polygons crossing the receiver's plane must be clipped
-# there (Baum, Rushmeier & Winget 1989). Polygons are front-facing (CCW seen from the receiver). "unclipped" is |signed Lambert sum| without horizon clipping (the wrong
-# result), "clipped" the correct F.
+# there (Baum, Rushmeier & Winget 1989). Polygons are front-facing (CCW seen from the receiver).
+# "unclipped" is |signed Lambert sum| without horizon clipping (the wrong result), "clipped" the
+# correct F.
 HORIZON_CASES = {
     "C1": dict(point=_O.copy(), normal=_Z.copy(),
                polygon=np.array([[1.0, -0.5, -0.5], [1.0, -0.5, 0.5], [1.0, 0.5, 0.5], [1.0, 0.5, -0.5]]),
