@@ -450,11 +450,7 @@ def test_api_workers_resolve_once_and_agree(tmp_path):
     runs = [api.irradiance(emitter=lamp, receivers=rec, flux_w=5.0, workers=w, cache_dir=None) for w in (1, 2)]
     assert [r.workers for r in runs] == [1, 2]
     np.testing.assert_array_equal(runs[0].values, runs[1].values)
-    # the far field's cost model divides the receivers' saving by the workers (solves/farfield.py),
-    # so its numbers and wording differ between 1 and 2 workers; every other decision is the same
-    same = [{k: v for k, v in r.result.decisions.items() if k not in ("far_field", "far_field_cost")} for r in runs]
-    assert jsonable_eq(*same)
-    assert all(r.result.decisions["far_field"].startswith("not used") for r in runs)
+    assert jsonable_eq(runs[0].result.decisions, runs[1].result.decisions)
     r = runs[0].result
     assert r.decisions["far_field"].startswith("not used")
     lod = r.decisions.get("emitter_lod") or {}
