@@ -6,7 +6,8 @@ ratio on Embree (the reference), against hemilux's scene exchange, and where hem
     .venv/bin/python bench/lamp_reflect.py --hemilux 0.5 --profile out.prof   # ... under cProfile, 1 process
     .venv/bin/python bench/lamp_reflect.py --self-rows 16,32,64    # the proposed self-exchange, prototyped
     .venv/bin/python bench/lamp_reflect.py --ortho 128:128,512:128  # the bare lamp from parallel views
-    .venv/bin/python bench/lamp_reflect.py --split 64 [--accuracy 0.005]  # today's stages, CPU per patch
+    .venv/bin/python bench/lamp_reflect.py --lines 64:64,128:64,128:128  # the lamp alone by global lines
+    .venv/bin/python bench/lamp_reflect.py --split 64 [--accuracy 0.005]  # the old stages, CPU per patch
     .venv/bin/python bench/lamp_reflect.py --open-lod               # why the open spiral's LOD is refused
     .venv/bin/python bench/lamp_reflect.py --trace --json bench/data/lamp_reflect.json
 
@@ -399,6 +400,31 @@ def ortho_efficiency(k, n):
     return (4 * np.pi / k) * a.sum() / (np.pi * ctx.emit_areas.sum()), time.perf_counter() - t, time.process_time() - c
 
 
+def lines_efficiency(k, n, rhos=(0.0, 0.5, 0.8)):
+    """The lamp alone by solver's global lines (formfactors/lines.py: k hemisphere directions, each
+    view serving d and -d, n pixels across the lamp; what the scene solve's lamp side and a
+    reflecting lamp's rows use): each triangle's split of its light (count_ij / count_i), then
+    shooting among the triangles (self_exchange) per reflectance. Returns rows of (eta per rho,
+    CPU s of the lines, and the quadrature check total / expected lines, area-weighted)."""
+    from solver.core.mesh import triangle_geometry
+    from solver.formfactors.lines import line_transfers
+    c = the_lamp().corners
+    a = triangle_geometry(c)[2]
+    t0 = time.process_time()
+    lt = line_transfers(c, len(c), k, n)
+    cpu = time.process_time() - t0
+    fr = lt.fractions()
+    hit = lt.dst >= 0
+    rowsum = np.bincount(lt.src[hit], weights=fr[hit], minlength=len(c))
+    out = {"directions": k, "pixels": n, "lines_cpu_s": cpu,
+           "total_over_expected": float(np.average(lt.total / lt.expected, weights=a)),
+           "back_hits": float(lt.count[lt.back].sum() / lt.count.sum())}
+    for rho in rhos:
+        eta, _, bal, it = self_exchange(a, rho, fr[hit], lt.dst[hit], lt.src[hit], rowsum)
+        out[f"rho_{rho:g}"] = {"efficiency": eta, "balance_error_rel": bal, "iterations": it}
+    return out
+
+
 def stage_split(k, accuracy, seed=1):
     """CPU seconds per lamp patch of the two stages that build the lamp's self-exchange today, on k
     random patches of the lamp alone (rho 0.5), with the calls solve_scene makes: the direct stage
@@ -510,6 +536,20 @@ def diagnostics(args, run, ref):
             vs = f" ({eta - r0['efficiency']:+.5f} from the photon tracer)" if r0 else ""
             print(f"parallel views, {k} directions x {n} pixels: bare-lamp efficiency {eta:.5f}{vs}, {wall:.1f} s "
                   f"({cpu:.1f} s CPU); load {load()}", flush=True)
+    if args.lines:
+        run["lines"] = []
+        for kn in args.lines.split(","):
+            k, n = (int(x) for x in kn.split(":"))
+            row = lines_efficiency(k, n)
+            run["lines"].append(row)
+            parts = []
+            for rho in (0.0, 0.5, 0.8):
+                r = ref.get(f"lamp_rho_{rho:g}", {})
+                eta = row[f"rho_{rho:g}"]["efficiency"]
+                parts.append(f"rho {rho:g} {eta:.5f}" + (f" ({eta - r['efficiency']:+.5f})" if r else ""))
+            print(f"global lines, {k} directions x {n} pixels: " + ", ".join(parts)
+                  + f"; lines {row['lines_cpu_s']:.2f} s CPU, total / expected lines {row['total_over_expected']:.5f}, "
+                  f"back hits {row['back_hits']:.1e}; load {load()}", flush=True)
     if args.split:
         run["split"] = stage_split(args.split, args.accuracy)
         sp = run["split"]
@@ -540,6 +580,8 @@ def main(argv=None):
                     "part, e.g. 22,8 (2,096 triangles) to profile a cheaper lamp of the same shape")
     ap.add_argument("--ortho", default="", help="the bare lamp's efficiency from k parallel views of n pixels: "
                     "k:n pairs, comma-separated, e.g. 128:128,512:128")
+    ap.add_argument("--lines", default="", help="the lamp alone by solver's global lines, k:n pairs (k directions, "
+                    "n pixels), comma-separated, e.g. 64:64,128:64,128:128")
     ap.add_argument("--split", type=int, default=0, help="CPU per patch of today's direct stage and rows, on "
                     "this many random lamp patches (at --accuracy)")
     ap.add_argument("--open-lod", action="store_true", help="the open spiral's level-of-detail check (section 5)")

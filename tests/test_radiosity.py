@@ -5,13 +5,16 @@ References and tolerances (radiosity.md = /work/shared/reference/radiosity.md):
 - closed enclosure of uniform rho, total flux Phi: area means E = Phi / (S (1 - rho)) and
   E_ind = rho Phi / (S (1 - rho)) (radiosity.md section 3, CIE 171:2006 5.8). The solve stops with
   an unshot residual U; all of it would still be absorbed by the walls, so the area mean may be low
-  by at most U / ((1 - rho) S) (a geometric series of the unshot flux), plus the direct stage's
-  centroid error |balance_error| / ((1 - rho) S). The tests assert exactly that bracket.
+  by at most U / ((1 - rho) S) (a geometric series of the unshot flux), plus |balance_error| /
+  ((1 - rho) S). The tests assert exactly that bracket. The first bounce is scaled to the lamp
+  side's flux (radiosity/membership.first_bounce), so balance_error is rounding, and the scale
+  is the inverse of the direct stage's centroid rule: that of a point source's closed form.
 - integrating sphere: E_ind = rho Phi / (A (1 - rho)) at every point (F(dA -> A_j) = A_j / A on a
   sphere); the faceted icosphere's patches are not on the sphere, which costs up to 1.2 % per point
   (measured at 1280 facets: the spread of sum_j F_ij A/A_j); asserted at 2 %.
-- black room: every emitted lumen is absorbed (CIE 171:2006 5.4): sum E A = Phi to the centroid
-  rule's error of the point-source closed form on the same patches (computed here independently).
+- black room: every emitted lumen is absorbed (CIE 171:2006 5.4): absorbed = Phi to rounding, and
+  the points' sum E A = Phi to the centroid rule's error of the point-source closed form on the
+  same patches (computed here independently).
 - sphere with a port, emitting inner wall of reflectance rho: escape = p / (1 - rho (1 - p)) exactly,
   p the port's share of the form factor (the same from every element of a sphere).
 """
@@ -135,8 +138,11 @@ def test_closed_cube_area_mean_matches_closed_form(rho):
     exact_ind = rho * 1e4 / (s * (1 - rho))
     mean_ind = float((rec.e_indirect * rec.areas).sum() / s)
     assert mean_ind == pytest.approx(exact_ind, rel=0.015)
-    # balance_error is the direct stage's centroid rule: that of a point source's closed form
-    assert r.balance_error == pytest.approx(1e4 - centroid_rule(1.0), abs=(globe_anisotropy() + 1e-4) * 1e4)
+    # the first bounce is scaled from the direct stage's centroid rule (that of a point source's
+    # closed form, to the globe's anisotropy) to the lamp side's exact flux: the balance closes
+    scale = r.decisions["balance"]["direct_flux_scaled"]["factors"]["Lamp"]["Room"]
+    assert scale == pytest.approx(1e4 / centroid_rule(1.0), abs=globe_anisotropy() + 1e-4)
+    assert abs(r.balance_error) < 1e-9 * 1e4
     assert balance_sum(r) == pytest.approx(1e4, rel=1e-12)
 
 
@@ -144,8 +150,13 @@ def test_tight_tolerance_closes_the_gap():
     r = solve_scene(cube_scene(0.8), SolveSettings(tolerance=1e-7, lamp_samples=0, max_iterations=500))
     mean = r.absorbed_flux["Room"] / (0.2 * 96.0)
     exact = 1e4 / (96.0 * 0.2)
-    # what is left: the direct centroid error only (|balance_error| / ((1 - rho) S)) and 1e-7 x Phi
-    assert abs(mean - exact) <= (abs(r.balance_error) + 1e-6 * 1e4) / (0.2 * 96.0)
+    # the room absorbs what neither the lamp (which joins the exchange at this tolerance: its 1 cm
+    # sphere intercepts 2.5e-5 of the reflections) took nor the rows let through (hemicube pixels
+    # along the cube's edges that miss every patch: measured 3.5 lm of the 40,000 shot), to the
+    # residual and rounding: the first bounce is scaled to the lamp side's flux, so nothing else is left
+    lost = r.absorbed_flux["Lamp"] + r.escaped_flux + r.residual_flux + abs(r.balance_error)
+    assert mean == pytest.approx(exact - lost / (0.2 * 96.0), abs=1e-9 * exact)
+    assert r.absorbed_flux["Lamp"] < 1e-4 * 1e4 and r.escaped_flux < 5e-4 * 1e4
     assert r.residual_flux < 1e-7 * 1e4 and r.converged
 
 
@@ -169,8 +180,8 @@ def test_black_room_absorbs_everything():
     rule = centroid_rule(0.25)
     p = make_patches(box((0, 0, 0), (4, 4, 4), True), 0.25)
     assert got == pytest.approx(rule, abs=(globe_anisotropy() + 1e-4) * 1e4)
-    assert r.absorbed_flux["Room"] == pytest.approx(got, rel=1e-12)
-    assert r.balance_error == pytest.approx(1e4 - got, abs=1e-6)
+    assert r.absorbed_flux["Room"] == pytest.approx(1e4, rel=1e-12)
+    assert abs(r.balance_error) < 1e-9 * 1e4
     for face in range(6):
         sel = np.abs(p.normals[:, face // 2] ) > 0.5
         sel &= (p.centroids[:, face // 2] < 2) == (face % 2 == 0)

@@ -107,3 +107,13 @@ DIRECT_PAIR_BUDGET = 50_000
 EXCHANGE_PAIR_BUDGET = 100_000
 # orthographic photometry views (formfactors/ortho.py), one per direction
 ORTHO_PAIR_BUDGET = 400_000
+
+# ---------------------------------------------------------------------------------------------
+# global lines (formfactors/lines.py): the lamp side of a scene's balance and a lamp's exchange with
+# itself (solves/radiosity/lamp_side.py). Measured on the bundled spiral (8,224 triangles) against
+# the photon tracer of bench/lamp_reflect.py (efficiency 0.59811 / 0.69238 / 0.81595 +- 0.0005 at
+# rho 0 / 0.5 / 0.8): 64 x 64 gives -0.0009 / -0.0021 at rho 0.5 / 0.8 in 0.5 s CPU; 128 x 64
+# +-0.0001 / -0.0002 / -0.0010 in 1.0 s; 128 x 128 +-0.0001 / +0.0003 / -0.0002 in 3.1 s
+# (bench/lamp_reflect.py --lines 64:64,128:64,128:128)
+LINE_DIRECTIONS = 128  # hemisphere directions; each view serves d and -d
+LINE_PIXELS = 64  # pixels across the lamp's bounding sphere

@@ -33,8 +33,11 @@ class Runner:
         self.workers = max(1, int(workers))
         self.pool = None
 
-    def run(self, fn, jobs):
-        if self.workers <= 1 or len(jobs) <= 1:
+    def run(self, fn, jobs, inline: bool = False):
+        """(index, fn(job)) as the jobs finish; inline: in this process unless the pool already runs
+        (for a small stage, where starting the pool would cost more than it saves; the values are
+        the same either way)."""
+        if self.workers <= 1 or len(jobs) <= 1 or (inline and self.pool is None):
             for i, job in enumerate(jobs):
                 yield i, fn(job)
             return

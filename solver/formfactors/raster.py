@@ -350,6 +350,35 @@ def rasterize(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.n
     return PairStats(win_w, in_w, in_n, win_n, cen_vis)
 
 
+def fragments(views: Views, qv: np.ndarray, tri_idx: np.ndarray, pair_view: np.ndarray,
+              pair_tri: np.ndarray, near=0.0):
+    """Every covered pixel centre of every pair, before any depth test (an A-buffer's fragments,
+    Carpenter 1984): (pair index, view, ix, iy, depth 1/w) per fragment, in groups of views as
+    rasterize forms them (arguments as rasterize's). The fill rule is rasterize's: a pixel centre
+    on an edge shared by two triangles belongs to exactly one of them, so a line through a closed
+    mesh crosses it an even number of times (formfactors/lines.py)."""
+    e = np.zeros(0, dtype=np.int64)
+    if len(pair_view) == 0:
+        return e, e, e, e, np.zeros(0)
+    near_v = np.broadcast_to(np.asarray(near, dtype=np.float64), (len(views),))
+    X, Y, I, src = _project_pairs(views, qv, tri_idx, pair_view, pair_tri, near_v)
+    pv = pair_view[src]
+    ix0, iy0, bw, bh, area2 = _boxes(views, X, Y, pv)
+    cls = _box_class(bw, bh)
+    order, nlive, _, group_of_view = _row_order(views, pv, bw * bh, cls)
+    if nlive == 0:
+        return e, e, e, e, np.zeros(0)
+    (X, Y, I), area2 = (np.take(a, order, axis=1) for a in (X, Y, I)), area2[order]
+    src, pv, ix0, iy0, bw, bh, cls = (a[order] for a in (src, pv, ix0, iy0, bw, bh, cls))
+    A, B, C, T, Q = _edges(X, Y, I, area2)
+    gb = np.concatenate([[0], np.nonzero(np.diff(group_of_view[pv]))[0] + 1, [nlive]])
+    out = []
+    for lo, hi in zip(gb[:-1], gb[1:]):
+        j, ix, iy, depth = _candidates(lo, hi, cls, ix0, iy0, bw, bh, A, B, C, T, Q)
+        out.append((src[j], pv[j], ix, iy, depth))
+    return tuple(np.concatenate(z) for z in zip(*out))
+
+
 def _centroid_test(views, qv, tri_idx, pair_view, pair_tri, near, group_pairs, in_n, zbuf, base,
                    view_off, cen_vis):
     """Visibility of the centroid of pairs that covered no pixel centre, against the z-buffer."""

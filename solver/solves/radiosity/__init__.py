@@ -14,23 +14,26 @@ result.decisions (results.py):
    OFFSET_REL scene radii along their normal.
 2. direct.py, direct_stage -> Direct: E_direct at every point, per emitter (compute_irradiance with
    every other object that can block as occluder; settings.accuracy: its target error), with each
-   emitter's decisions and error estimate. Progress "far field", "direct".
-3. membership.py, membership_stage -> Members: an emitter without reflectance joins the exchange as
+   emitter's decisions and error estimate (an emitter's own patches excepted). Progress "far
+   field", "direct".
+3. lamp_side.py, lamp_side_stage -> LampSide: per emitter, from every one of its patches, the
+   fractions of its light that strike itself (which of its patches), each object (front or back
+   side) and nothing (escaped directly): global lines (formfactors/lines.py), or exact factors
+   when nothing can block. Progress "lamp balance".
+4. membership.py, membership_stage -> Members: an emitter without reflectance joins the exchange as
    an absorber and blocker when its bounding sphere may intercept `tolerance` of the first bounce;
-   the first bounce (direct flux per patch, unshot flux, shooting patches).
-4. lamp_side.py, lamp_side_stage -> LampSide: per emitter, the fractions of its light that strike
-   itself, each object (front or back side) and nothing (item buffers at its patches, or at a
-   sample of lamp_samples of them). Progress "lamp balance".
+   the first bounce (direct flux per patch, unshot flux, shooting patches); an emitter that
+   reflects takes its own light on itself from the lamp side.
 5. exchange.py, exchange_stage -> Exchange: form-factor rows of the shooting patches (item buffers,
    or exact analytic factors when nothing can block; stand-ins for absorbing lamps far from a row,
-   standin.py) and Jacobi shooting, exactly energy-conserving. Progress "form factors",
-   "iteration N".
+   standin.py) and Jacobi shooting, exactly energy-conserving; an emitter that reflects shoots
+   through the lamp side's lines (lamp_rows.py). Progress "form factors", "iteration N".
 6. gather.py, gather_stage -> Gather: E_indirect at receiver patches and grid points by a final
    gather sum_j B_j F(x -> j); small bright patches by focused views. Progress "final gather",
    "bright gather".
 7. balance.py, balance_stage -> Balance: emitted = sum of absorbed per object + escaped + residual
-   + balance_error (the direct stage's discretisation; the lamp-side sampling's standard error is
-   reported); light_output_ratio = escaped / bare-lamp flux; escaped_over_emitted.
+   + balance_error (the direct stage's discretisation); light_output_ratio = escaped / bare-lamp
+   flux; escaped_over_emitted.
 
 settings.py validates the settings (check_settings); results.py assembles the SceneResult and its
 error_estimate (scene_error_estimate). Elsewhere: the item buffer is formfactors/itembuffer.py, the
@@ -42,10 +45,9 @@ from __future__ import annotations
 from .direct import direct_job
 from .driver import scene_steps, solve_scene
 from .exchange import EXCHANGE_RESOLUTION
-from .lamp_side import LAMP_RESOLUTION
 from .patches import OFFSET_REL
 from .results import SceneResult, SurfaceResult, scene_error_estimate
 from .settings import check_settings
 
-__all__ = ["EXCHANGE_RESOLUTION", "LAMP_RESOLUTION", "OFFSET_REL", "SceneResult", "SurfaceResult", "check_settings",
+__all__ = ["EXCHANGE_RESOLUTION", "OFFSET_REL", "SceneResult", "SurfaceResult", "check_settings",
            "scene_error_estimate", "direct_job", "scene_steps", "solve_scene"]

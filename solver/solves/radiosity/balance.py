@@ -1,13 +1,15 @@
 """Stage 7, balance: where the emitted flux went.
 
 emitted = sum of absorbed per object + escaped + residual + balance_error. The shooting stage adds
-up exactly; balance_error is the direct stage's discretisation: the receivers' centroid sampling of
-the direct flux against the lamp side's hemicube fractions (and the lamp-side sampling, whose
-standard error is reported: a ratio estimator over a finite population). light_output_ratio =
-escaped / bare-lamp flux, where the bare-lamp flux is sum_e Phi_e (1 - F_e) / (1 - rho_e F_e) with
-F_e the lamp's self fraction from the lamp side: exact for rho_e = 0; otherwise the geometric series
-of the lamp's own interreflections, (1 - F_e) sum_k (rho_e F_e)^k, taking F_e as uniform over the
-lamp (as for a uniform enclosure). escaped_over_emitted is escaped / emitted.
+up exactly, and so does the lamp side (lamp_side.py: every patch's split sums to 1, no sampling);
+the first bounce on each object is scaled to the lamp side's flux there (membership.first_bounce,
+the factors in decisions), so balance_error is rounding, plus the lamp side's flux on objects whose
+patch centroids the direct stage found unlit (which cannot be scaled).
+light_output_ratio = escaped / bare-lamp flux, the
+bare-lamp flux sum_e Phi_e eta_e with eta_e the lamp's efficiency alone: its light shot through its
+own rows only (the lamp side's hits on itself, re-reflected with its reflectance rho_e until less
+than 1e-9 of it is left, the rest by the geometric series); for rho_e = 0 that is 1 - F_e, F_e its
+self fraction. escaped_over_emitted is escaped / emitted.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ class Balance:
     absorbed: dict  # object name -> flux
     escaped: float
     balance_error: float
-    standard_error: float  # of the lamp-side sampling
+    standard_error: float  # of the lamp side: 0 (every patch, no sampling)
     light_output_ratio: float
     escaped_over_emitted: float
     decisions: dict  # escaped_direct, escaped_indirect, reflected_first_bounce
@@ -33,14 +35,19 @@ def balance_stage(s, m, lamp, x) -> Balance:
     receiver_side = np.zeros(len(objs), dtype=bool)
     receiver_side[np.unique(m.pat.obj[:s.n_pat])] = True  # objects whose front-side direct flux is counted at patches
     absorbed = _absorbed(s, m, lamp, x, receiver_side)
-    escaped_dir, var, bare = _lamp_terms(s, lamp, receiver_side)
+    escaped_dir, bare = _lamp_terms(s, lamp)
     escaped = escaped_dir + x.shot.escaped
     balance_error = s.total_emitted - sum(absorbed.values()) - escaped - x.residual
-    return Balance(absorbed=absorbed, escaped=escaped, balance_error=balance_error, standard_error=float(np.sqrt(var)),
+    return Balance(absorbed=absorbed, escaped=escaped, balance_error=balance_error, standard_error=0.0,
                    light_output_ratio=escaped / bare if bare > 0 else 0.0,
                    escaped_over_emitted=escaped / s.total_emitted,
                    decisions={"escaped_direct": escaped_dir, "escaped_indirect": x.shot.escaped,
-                              "reflected_first_bounce": float(m.u0.sum())})
+                              "reflected_first_bounce": float(m.u0.sum()),
+                              "direct_flux_scaled": {
+                                  "factors": m.scales,
+                                  "why": "per emitter and object, the patches' direct flux (E at the centroids x "
+                                         "areas) scaled to the lamp side's flux on that object (membership."
+                                         "first_bounce); E_direct at the points is reported unscaled"}})
 
 
 def _absorbed(s, m, lamp, x, receiver_side) -> dict:
@@ -61,23 +68,32 @@ def _absorbed(s, m, lamp, x, receiver_side) -> dict:
     return absorbed
 
 
-def _lamp_terms(s, lamp, receiver_side):
-    """(escaped directly, variance of the lamp-side sampling, bare-lamp flux) over the emitters."""
+def _lamp_terms(s, lamp):
+    """(escaped directly, bare-lamp flux) over the emitters."""
     escaped_dir = 0.0
-    var = 0.0
     bare = 0.0
     for e in s.emit_idx:
         phi = s.emitted[s.objs[e].name]
         L = lamp.lamps[e]
-        sky = 1.0 - L.front.sum() - L.back.sum()
-        escaped_dir += phi * sky
-        # sampling standard error of the lamp-side part (ratio estimator, finite population)
-        g = 1.0 - L.rows_front[:, receiver_side].sum(1)
-        n_s, n_all, a = L.samples, L.patches, L.a
-        if 1 < n_s < n_all:
-            gm = (a @ g) / a.sum()
-            var += (phi * np.sqrt((a ** 2 * (g - gm) ** 2).sum() * n_s / (n_s - 1) * (1 - n_s / n_all)) / a.sum()) ** 2
-        f_self = float(L.front[e] + L.back[e])
+        escaped_dir += phi * (1.0 - L.front.sum() - L.back.sum())
         rho_e = s.objs[e].reflectance if s.indirect else 0.0
-        bare += phi * (1.0 - f_self) / (1.0 - rho_e * f_self)
-    return escaped_dir, var, bare
+        bare += phi * bare_efficiency(L, e, rho_e)
+    return escaped_dir, bare
+
+
+def bare_efficiency(L, e: int, rho: float, stop: float = 1e-9) -> float:
+    """The fraction of a lamp's light that leaves it when it is alone (module docstring): L its
+    LampFractions, e its object index, rho its reflectance."""
+    a = L.areas
+    u = a / a.sum()
+    own = L.rows_front[:, e] + L.rows_back[:, e]
+    out = float(u @ (1.0 - own))
+    if rho <= 0:
+        return out
+    f = float(u @ own)
+    while True:
+        u = rho * np.bincount(L.self_dst, weights=L.self_frac * u[L.self_src], minlength=len(a))
+        if u.sum() <= stop:
+            break
+        out += float(u @ (1.0 - own))
+    return out + float(u.sum()) * (1.0 - f) / (1.0 - rho * f)

@@ -87,8 +87,13 @@ def direct_stage(s, settings, workers, runner):
 
 
 def _emitter_direct(s, e, settings, workers, runner, done, total):
-    """One emitter: its occluders, settings, far-field plan and blocks. Returns (EmitterDirect, done)."""
-    o, objs, pts, nrm = s.objs[e], s.objs, s.all_pts, s.all_nrm
+    """One emitter: its occluders, settings, far-field plan and blocks. Returns (EmitterDirect, done).
+    An emitter that reflects leaves out its own patches: their light from it comes from the lamp
+    side's lines (lamp_side.py, membership.py), which also close its balance."""
+    o, objs = s.objs[e], s.objs
+    keep = np.nonzero(np.concatenate([s.pat.obj != e, np.ones(len(s.all_pts) - s.n_pat, dtype=bool)]))[0]
+    pts, nrm = s.all_pts[keep], s.all_nrm[keep]
+    done += len(s.all_pts) - len(keep)
     rel = np.concatenate([o.mesh.vertices, pts])
     blockers = [k for k in range(len(objs)) if k != e and can_block(objs[k].mesh, rel, 0.5 * s.d_off)]
     kw, est, d_dec = _direct_settings(o, [objs[k].mesh for k in blockers], pts, nrm, settings)
@@ -126,7 +131,11 @@ def _emitter_direct(s, e, settings, workers, runner, done, total):
             "cover the lamp from there)"),
         "method": "+".join(sorted(f"{m}" + (f" {r}" if r else "") for m, r in meth)),
         "error_estimate": est, **d_dec}
-    return EmitterDirect(e=e_own, estimate=est, decisions=decisions), done
+    if len(keep) < len(s.all_pts):
+        decisions["own_patches"] = f"{len(s.all_pts) - len(keep)}: their light from the lamp side's lines"
+    e_all = np.zeros(len(s.all_pts))
+    e_all[keep] = e_own
+    return EmitterDirect(e=e_all, estimate=est, decisions=decisions), done
 
 
 def _direct_settings(o, occluders, points, normals, settings):

@@ -40,9 +40,9 @@ def _scene_steps(scene, settings, workers, runner):
     validate_scene(scene)
     s = patches_stage(scene, settings)  # 1. patches and result points
     d = yield from direct_stage(s, settings, workers, runner)  # 2. E_direct per emitter
-    m = membership_stage(s, d, settings)  # 3. lamps that join the exchange; the first bounce
-    lamp = yield from lamp_side_stage(s, d, settings, workers, runner)  # 4. where each lamp's light goes first
-    x = yield from exchange_stage(s, m, settings, workers, runner)  # 5. rows and shooting
+    lamp = yield from lamp_side_stage(s, d, workers, runner)  # 3. where each lamp's light goes first
+    m = membership_stage(s, d, lamp, settings)  # 4. lamps that join the exchange; the first bounce
+    x = yield from exchange_stage(s, d, m, lamp, settings, workers, runner)  # 5. rows and shooting
     g = yield from gather_stage(s, d, m, x, settings, workers, runner)  # 6. E_indirect at the points
     b = balance_stage(s, m, lamp, x)  # 7. absorbed, escaped, residual, balance error
     return scene_result(scene, s, d, m, lamp, x, g, b, seconds=time.perf_counter() - t0)

@@ -23,6 +23,7 @@ import numpy as np
 from ...core.geometry import can_block
 from ...core.pool import split_blocks
 from ...formfactors.itembuffer import chunk_size, object_rows, targets_context
+from .lamp_rows import lamp_shooter, shoot_lamp
 from .standin import coarse_rows, row_targets, stand_in_decisions, stand_ins
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
@@ -105,8 +106,9 @@ def rows_job(job: RowsJob) -> SparseRows:
     return SparseRows(*(np.concatenate([p[k] for p in parts]) for k in range(6)))
 
 
-def exchange_stage(s, m, settings, workers, runner):
-    """Stage 5 (module docstring); m: membership's Members. Yields progress, returns Exchange."""
+def exchange_stage(s, d, m, lamp, settings, workers, runner):
+    """Stage 5 (module docstring); d, m, lamp: Direct, Members, LampSide. Yields progress, returns
+    Exchange."""
     n_obj = len(s.objs)
     if not (s.indirect and len(m.shooters) and m.u0.sum() > 0):
         nothing = Shot(np.zeros(m.n_ex), np.zeros(m.n_ex), np.zeros(n_obj), 0.0, 0, m.u0.copy())
@@ -115,7 +117,12 @@ def exchange_stage(s, m, settings, workers, runner):
     ex_res = settings.exchange_resolution or EXCHANGE_RESOLUTION
     analytic, dec = _form_factor_choice(s, m, ex_res)
     standins = stand_ins(s.objs, s.emit_idx, m.include, s.rho_eff, settings)
-    plan = _row_blocks(s, m, standins, analytic, ex_res, settings, workers)
+    reflecting = [e for e in s.emit_idx if s.include[e]]
+    lamps = {e: lamp_shooter(s, d, m, e, lamp.lamps[e], ex_res) for e in reflecting}
+    if lamps:
+        dec["reflecting_lamps"] = {s.objs[e].name: ls.decisions for e, ls in lamps.items()}
+    shooters = m.shooters[~np.isin(m.pat.obj[m.shooters], reflecting)]
+    plan = _row_blocks(s, m, shooters, standins, analytic, ex_res, workers, settings.tolerance)
     stored, used = yield from _store_rows(plan, settings, runner)
     streamed = [i for i in range(len(plan.jobs)) if i not in stored]
     b_rows = plan.bounds
@@ -123,7 +130,7 @@ def exchange_stage(s, m, settings, workers, runner):
     dec["rows_stored"] = int(sum(b_rows[j + 1] - b_rows[j] for j in stored))
     dec["rows_recomputed_per_iteration"] = int(sum(b_rows[j + 1] - b_rows[j] for j in streamed))
     dec["dense_float64_would_be_mb"] = 8.0 * m.n_ex * m.n_ex / 1e6
-    shot = yield from _shoot(s, m, plan, stored, streamed, settings, runner)
+    shot = yield from _shoot(s, m, plan, stored, streamed, lamps, settings, runner)
     if standins:
         dec["stand_ins"] = stand_in_decisions(s.objs, standins, plan.coarse, m.pat, plan.shooters, m.phi_d,
                                               shot.received)
@@ -149,13 +156,14 @@ def _form_factor_choice(s, m, ex_res):
         "resolution": None if analytic else ex_res}
 
 
-def _row_blocks(s, m, standins, analytic, ex_res, settings, workers) -> RowBlocks:
+def _row_blocks(s, m, shooters, standins, analytic, ex_res, workers, tolerance) -> RowBlocks:
     """The shooting rows grouped by which lamps they see as stand-ins (coarse_rows), cut into blocks."""
-    shooters = m.shooters
+    if not len(shooters):
+        return RowBlocks(jobs=[], bounds=np.zeros(1, dtype=int), shooters=shooters, coarse={})
     sp, sn = m.p_off[shooters], m.pat.normals[shooters]
     # row weights: the first bounce, plus a uniform share of it for rows in the lamps' shadow
     w = m.u0[shooters] + m.pat.rho[shooters] * m.pat.areas[shooters] * m.u0.sum() / m.pat.areas[:s.n_pat].sum()
-    coarse = {e: coarse_rows(sp, sn, w, si.centre, si.radius, settings.tolerance / len(standins))
+    coarse = {e: coarse_rows(sp, sn, w, si.centre, si.radius, tolerance / len(standins))
               for e, si in standins.items()}
     lamps = list(standins)
     mask = np.column_stack([coarse[e][0] for e in lamps]) if lamps else np.zeros((len(sp), 1), bool)
@@ -189,8 +197,9 @@ def _store_rows(plan: RowBlocks, settings, runner):
     return stored, used
 
 
-def _shoot(s, m, plan: RowBlocks, stored, streamed, settings, runner):
-    """Jacobi shooting (module docstring), the streamed blocks recomputed every iteration."""
+def _shoot(s, m, plan: RowBlocks, stored, streamed, lamps, settings, runner):
+    """Jacobi shooting (module docstring), the streamed blocks recomputed every iteration; the
+    reflecting lamps' patches shoot through their LampShooters (lamp_rows.py)."""
     pat, n_ex = m.pat, m.n_ex
     received, absorbed, back_abs = np.zeros(n_ex), np.zeros(n_ex), np.zeros(len(s.objs))
     escaped, iterations = 0.0, 0
@@ -208,6 +217,11 @@ def _shoot(s, m, plan: RowBlocks, stored, streamed, settings, runner):
             r += np.bincount(cols, weights=data * np.repeat(ub, lengths), minlength=n_ex)
             escaped += float(ub @ sky)
             back_abs += ub @ bk
+        for e in sorted(lamps):
+            rl, al, el = shoot_lamp(lamps[e], u, pat.obj, len(s.objs))
+            r += rl
+            back_abs += al
+            escaped += el
         received += r
         absorbed += (1.0 - pat.rho) * r
         u = pat.rho * r

@@ -1,53 +1,49 @@
-"""Stage 4, lamp side of the balance: where each emitter's light goes first.
+"""Stage 3, lamp side of the balance: where each emitter's light goes first, from every patch.
 
-Hemicube item buffers (LAMP_RESOLUTION; formfactors/itembuffer.py) at the emitter's patches (all,
-or `lamp_samples` picked with a seed of its own per emitter) over every object's triangles give the
-fractions of its light that strike itself, each object (front or back side) and nothing (escaped
-directly); exact point-to-triangle factors when nothing can block (a convex lamp and no occluder).
-Yields ("lamp balance", done, total).
+Per emitter, from every one of its patches (no sampling), the fractions of its light that strike
+itself (front or back, and on which of its own patches), each other object (front or back side)
+and nothing (escaped directly):
+- global lines (formfactors/lines.py: LINE_DIRECTIONS parallel views of LINE_PIXELS pixels across
+  the lamp, every depth layer) over the lamp's patches and every other object's triangles; each
+  patch's split sums to 1, so the bookkeeping closes to rounding, and the lines depend on the
+  geometry only (identical lamps in identical surroundings absorb identical flux);
+- exact point-to-triangle factors at every patch centroid when nothing can block (a convex lamp
+  and no occluder: it cannot see itself).
+An emitter that reflects takes its own direct light from these lines (membership.py) instead of
+from the direct stage, and shoots its reflections through them (lamp_rows.py). Yields
+("lamp balance", done, total).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from ...core.constants import LINE_DIRECTIONS, LINE_PIXELS
 from ...core.mesh import bounding_sphere, make_patches
-from ...core.pool import split_blocks
 from ...formfactors.analytic import point_triangle_form_factors
-from ...formfactors.itembuffer import chunk_size, item_buffer, targets_context
+from ...formfactors.lines import line_jobs, lines_job, merge_lines
 from .patches import OFFSET_REL
 
-LAMP_RESOLUTION = 64  # lamp-side hemicubes (self, objects, escaped); docs/radiosity.md: F_self at 64 vs 128
-SEED = 20130519
-
-
-class LampSideJob(NamedTuple):
-    points: np.ndarray  # (R, 3) lamp samples, offset
-    normals: np.ndarray
-    targets: object  # itembuffer.Targets: every object's triangles
-    cull: np.ndarray  # (T,) back faces never visible
-    obj: np.ndarray  # (T,) object per target triangle
-    n_obj: int
-    n: int  # hemicube resolution
-    analytic: bool
-
-
-class LampRows(NamedTuple):
-    front: np.ndarray  # (R, n_obj) fraction of each sample's light to each object's front side
-    back: np.ndarray  # (R, n_obj) ... to its back side
+ANALYTIC_PAIRS = 2_000_000  # (patch, triangle) pairs per chunk of the analytic lamp side
+# lines of at most this many (direction, triangle) pairs run in this process unless the pool already
+# runs: the bundled spiral's 1.05 M take about 1.2 s CPU, about what starting two spawn workers costs
+INLINE_PAIRS = 2_000_000
 
 
 @dataclass(frozen=True)
 class LampFractions:
     front: np.ndarray  # (n_obj,) area-weighted fraction of the lamp's light to each front side
     back: np.ndarray  # (n_obj,) ... to each back side
-    a: np.ndarray  # (S,) areas of the sampled lamp patches
-    rows_front: np.ndarray  # (S, n_obj) per sample
+    areas: np.ndarray  # (P,) the lamp's patches
+    rows_front: np.ndarray  # (P, n_obj) per patch, summing with rows_back and sky to 1
     rows_back: np.ndarray
-    samples: int
-    patches: int  # the lamp's patches sampled from
+    sky: np.ndarray  # (P,) escaped directly
+    self_src: np.ndarray  # (K,) front hits on its own patches: source patch,
+    self_dst: np.ndarray  # (K,) ... struck patch,
+    self_frac: np.ndarray  # (K,) ... fraction of the source's light (they sum to rows_front[:, e])
+    method: str
+    without_lines: int  # patches no line left (split as the lamp's mean)
 
 
 @dataclass(frozen=True)
@@ -56,71 +52,98 @@ class LampSide:
     decisions: dict  # emitter name -> its "lamp_side" decision
 
 
-def lamp_side_job(job: LampSideJob) -> LampRows:
-    """Per lamp sample: fractions to each object's front and back sides (R, n_obj) each; analytic
-    (exact) when nothing can block (a convex lamp, no blocking object)."""
-    points, normals, ctx, cull, obj, n_obj, n, analytic = job
-    front = np.zeros((len(points), n_obj))
-    back = np.zeros((len(points), n_obj))
-    size = chunk_size(ctx.n_emit, analytic)
-    for s in range(0, len(points), size):
-        if analytic:
-            f = point_triangle_form_factors(points[s:s + size] - ctx.offset, normals[s:s + size],
-                                            ctx.emit_corners, ctx.emit_normals)
-            b = np.zeros_like(f)
-        else:
-            f, b = item_buffer(points[s:s + size], normals[s:s + size], ctx, cull, n)
-        for k in range(n_obj):
-            front[s:s + size, k] = f[:, obj == k].sum(1)
-            back[s:s + size, k] = b[:, obj == k].sum(1)
-    return LampRows(front, back)
-
-
-def lamp_side_stage(s, d, settings, workers, runner):
-    """Stage 4 (module docstring); d: the direct stage's Direct (its occluders per emitter). Yields
+def lamp_side_stage(s, d, workers, runner):
+    """Stage 3 (module docstring); d: the direct stage's Direct (its occluders per emitter). Yields
     progress, returns LampSide."""
     objs = s.objs
-    obj_of_tri = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
-    cull_tri = s.closed_obj[obj_of_tri]
-    lctx = targets_context(np.concatenate([o.mesh.corners for o in objs]))
     lamps, dec = {}, {}
     for e in s.emit_idx:
         o = objs[e]
         de = d.decisions[o.name]
-        exact = not de["occluders"] and bool(de.get("emitter_convex"))
-        lamps[e] = yield from _one_lamp(s, e, lctx, cull_tri, obj_of_tri, exact, settings, workers, runner)
-        f_self = float(lamps[e].front[e] + lamps[e].back[e])
+        if not de["occluders"] and bool(de.get("emitter_convex")):
+            lamps[e] = _analytic_lamp(s, e)
+        else:
+            lamps[e] = yield from _lines_lamp(s, e, workers, runner)
+        L = lamps[e]
         dec[o.name] = {
-            "samples": lamps[e].samples, "patches": lamps[e].patches,
-            "form_factors": "analytic: a convex lamp and nothing that can block" if exact else
-            f"hemicube {LAMP_RESOLUTION}",
-            "self_fraction": f_self,
-            "escaped_fraction": float(1.0 - lamps[e].front.sum() - lamps[e].back.sum())}
+            "patches": int(len(L.areas)), "form_factors": L.method,
+            "self_fraction": float(L.front[e] + L.back[e]),
+            "escaped_fraction": float(1.0 - L.front.sum() - L.back.sum())}
+        if L.without_lines:
+            dec[o.name]["patches_without_lines"] = L.without_lines
     return LampSide(lamps=lamps, decisions=dec)
 
 
-def _one_lamp(s, e, lctx, cull_tri, obj_of_tri, exact, settings, workers, runner):
-    """The fractions of one emitter (its samples in blocks); returns LampFractions."""
-    o, n_obj = s.objs[e], len(s.objs)
-    lp = make_patches(o.mesh, o.patch_size_m)
-    k_all = len(lp)
-    idx = np.arange(k_all)
-    if settings.lamp_samples and settings.lamp_samples < k_all:
-        # a sample of its own per emitter (seed and emitter index), so that the emitters' sampling
-        # errors are independent and their variances add (identical lamps drawn with one seed
-        # erred together: 69 lm of 1800 on the office where the summed standard error said 26)
-        rng = np.random.default_rng([SEED, int(e)])
-        idx = np.sort(rng.choice(k_all, size=settings.lamp_samples, replace=False))
-    _, lrad = bounding_sphere(o.mesh.vertices)
-    pts = lp.centroids[idx] + OFFSET_REL * lrad * lp.normals[idx]
-    b = split_blocks(len(idx), workers)
-    jobs = [LampSideJob(pts[b[i]:b[i + 1]], lp.normals[idx][b[i]:b[i + 1]], lctx, cull_tri, obj_of_tri, n_obj,
-                        LAMP_RESOLUTION, exact) for i in range(len(b) - 1)]
-    front = np.zeros((len(idx), n_obj))
-    back = np.zeros((len(idx), n_obj))
-    for i, (f, bk) in runner.run(lamp_side_job, jobs):
-        front[b[i]:b[i + 1]], back[b[i]:b[i + 1]] = f, bk
-        yield "lamp balance", int(b[i + 1]), len(idx)
-    a = lp.areas[idx]
-    return LampFractions(front=(a @ front) / a.sum(), back=(a @ back) / a.sum(), a=a, rows_front=front,
-                         rows_back=back, samples=len(idx), patches=k_all)
+def _lines_lamp(s, e, workers, runner):
+    """One emitter's fractions by global lines over every object (module docstring)."""
+    objs = s.objs
+    lp = make_patches(objs[e].mesh, objs[e].patch_size_m)
+    others = [k for k in range(len(objs)) if k != e]
+    corners = np.concatenate([lp.corners] + [objs[k].mesh.corners for k in others])
+    obj_of = np.concatenate([np.full(len(lp), e)] + [np.full(len(objs[k].mesh.triangles), k) for k in others])
+    jobs = line_jobs(corners, len(lp), LINE_DIRECTIONS, LINE_PIXELS, workers)
+    counts, done = [None] * len(jobs), 0
+    small = LINE_DIRECTIONS * len(corners) <= INLINE_PAIRS
+    for i, c in runner.run(lines_job, jobs, inline=small):
+        counts[i] = c
+        done += len(jobs[i].directions)
+        yield "lamp balance", done, LINE_DIRECTIONS
+    lt = merge_lines(counts, len(lp), corners, LINE_DIRECTIONS, LINE_PIXELS)
+    return _fractions(lt, lp.areas, obj_of, e, len(objs))
+
+
+def _fractions(lt, areas, obj_of, e, n_obj) -> LampFractions:
+    """LampFractions of merged lines; a patch without lines (smaller than about 2 / LINE_DIRECTIONS
+    pixel) gets the lamp's mean split: its row is the sum of all lines, normalised."""
+    src, dst, back, cnt = lt.src, lt.dst, lt.back, lt.count
+    empty = np.nonzero(lt.total == 0)[0]
+    total = lt.total
+    if len(empty):
+        k, inv = np.unique(np.column_stack([dst, back]), axis=0, return_inverse=True)
+        mean = np.bincount(np.asarray(inv).ravel(), weights=cnt, minlength=len(k))
+        src = np.concatenate([src, np.repeat(empty, len(k))])
+        dst = np.concatenate([dst, np.tile(k[:, 0], len(empty))])
+        back = np.concatenate([back, np.tile(k[:, 1].astype(bool), len(empty))])
+        cnt = np.concatenate([cnt, np.tile(mean, len(empty))])
+        total = total.copy()
+        total[empty] = mean.sum()
+    frac = cnt / total[src]
+    p = len(areas)
+    hit = dst >= 0
+    obj = np.where(hit, obj_of[np.maximum(dst, 0)], -1)
+    rows_front = np.zeros((p, n_obj))
+    rows_back = np.zeros((p, n_obj))
+    f, b = hit & ~back, hit & back
+    np.add.at(rows_front, (src[f], obj[f]), frac[f])
+    np.add.at(rows_back, (src[b], obj[b]), frac[b])
+    sky = np.bincount(src[~hit], weights=frac[~hit], minlength=p)
+    mine = f & (dst < p)
+    a = areas / areas.sum()
+    return LampFractions(front=a @ rows_front, back=a @ rows_back, areas=areas, rows_front=rows_front,
+                         rows_back=rows_back, sky=sky, self_src=src[mine], self_dst=dst[mine], self_frac=frac[mine],
+                         method=f"global lines: {LINE_DIRECTIONS} directions x {LINE_PIXELS} pixels, every patch",
+                         without_lines=int(len(empty)))
+
+
+def _analytic_lamp(s, e) -> LampFractions:
+    """A convex lamp that nothing can block: exact point-to-triangle factors from every patch
+    centroid to every other object's triangles (it cannot see itself)."""
+    objs = s.objs
+    lp = make_patches(objs[e].mesh, objs[e].patch_size_m)
+    _, lrad = bounding_sphere(objs[e].mesh.vertices)
+    pts = lp.centroids + OFFSET_REL * lrad * lp.normals
+    corners = np.concatenate([o.mesh.corners for o in objs])
+    obj = np.concatenate([np.full(len(o.mesh.triangles), k) for k, o in enumerate(objs)])
+    front = np.zeros((len(lp), len(objs)))
+    step = max(1, ANALYTIC_PAIRS // max(len(corners), 1))
+    for a in range(0, len(lp), step):
+        f = point_triangle_form_factors(pts[a:a + step], lp.normals[a:a + step], corners)
+        for k in range(len(objs)):
+            if k != e:
+                front[a:a + step, k] = f[:, obj == k].sum(1)
+    sky = 1.0 - front.sum(1)
+    w = lp.areas / lp.areas.sum()
+    z = np.zeros(0, dtype=np.int64)
+    return LampFractions(front=w @ front, back=np.zeros(len(objs)), areas=lp.areas, rows_front=front,
+                         rows_back=np.zeros_like(front), sky=sky, self_src=z, self_dst=z, self_frac=np.zeros(0),
+                         method="analytic: a convex lamp and nothing that can block", without_lines=0)

@@ -1,11 +1,14 @@
-"""Stage 3, membership: the emitters that only absorb and block join the exchange where it matters.
+"""Stage 4, membership: the emitters that only absorb and block join the exchange where it matters.
 
 An emitter whose reflectance is > 0 is in the exchange from the start (patches.py). One without is
 added, as an absorber and blocker of reflectance 0, when its bounding sphere would intercept at
 least `tolerance` of the first-bounce reflected flux (core/geometry.sphere_interception: the upper
 bound (r/d)^2 per shooting patch, weighted by its first-bounce flux; a luminaire's reflector);
 otherwise it is left out ("lamp left out of the exchange"). Also gives the first bounce: the direct
-flux per exchange patch phi_d, the unshot flux u0 = rho phi_d and the shooting patches (rho > 0).
+flux per exchange patch phi_d, the unshot flux u0 = rho phi_d and the shooting patches (rho > 0). An
+emitter that reflects gets its own light on its own patches from the lamp side's lines
+(lamp_side.py: Phi_e (A_i / A_e) f_ij from its patch i to its patch j), which the direct stage left
+out: the same lines then give its balance, so that part closes exactly.
 """
 from __future__ import annotations
 
@@ -28,12 +31,13 @@ class Members:
     include: tuple  # per object: in the exchange
     n_ex: int
     decisions: dict  # emitter name -> its "exchange" decision
+    scales: dict  # emitter name -> {object name: the first bounce's scale to the lamp side's flux}
 
 
-def membership_stage(s, d, settings) -> Members:
-    """Stage 3 (module docstring); d: the direct stage's Direct."""
+def membership_stage(s, d, lamp, settings) -> Members:
+    """Stage 4 (module docstring); d, lamp: the direct stage's Direct and the LampSide."""
     pat, objs = s.pat, s.objs
-    phi_d = d.e_dir[:s.n_pat] * pat.areas  # direct flux per exchange patch (front side)
+    phi_d, scales = first_bounce(s, d, lamp)
     shooters = np.nonzero(pat.rho > 0)[0]
     u0 = pat.rho * phi_d
     include = list(s.include)
@@ -69,4 +73,34 @@ def membership_stage(s, d, settings) -> Members:
         u0 = np.concatenate([u0, np.zeros(len(extra.areas))])
         p_off = np.concatenate([p_off, extra.centroids + s.d_off * extra.normals])
     return Members(pat=pat, p_off=p_off, phi_d=phi_d, u0=u0, shooters=shooters, include=tuple(include),
-                   n_ex=len(pat.areas), decisions=dec)
+                   n_ex=len(pat.areas), decisions=dec, scales=scales)
+
+
+def first_bounce(s, d, lamp):
+    """(phi_d (n_pat,), scales): the direct flux on each patch's front side. Per emitter and object,
+    the centroid rule's flux (E_direct at the centroids x areas) scaled to the lamp side's flux on
+    that object (Phi_e x its front fraction: lines over the lamp's every patch, or exact factors), so
+    that the first bounce carries the flux the lamp side says arrives there (the centroid rule errs
+    where E curves across a patch: -0.6 % on the luminaire's reflector, 0.02 % on the room's walls)
+    and the balance closes; E_direct at the points is reported unscaled. An emitter that reflects
+    takes its light on its own patches from the lines themselves (Phi_e (A_i / A_e) f_ij from its
+    patch i to its patch j). scales: {emitter name: {object name: factor}}."""
+    pat, objs, n = s.pat, s.objs, s.n_pat
+    phi_d = np.zeros(n)
+    scales = {}
+    for e in s.emit_idx:
+        name, L = objs[e].name, lamp.lamps[e]
+        phi_e = d.per_emitter[name][:n] * pat.areas[:n]
+        scales[name] = {}
+        for k in np.unique(pat.obj[:n]):
+            sel = pat.obj[:n] == k
+            got, want = float(phi_e[sel].sum()), s.emitted[name] * float(L.front[k])
+            if k != e and got > 0:
+                phi_e[sel] *= want / got
+                scales[name][objs[k].name] = want / got
+        if s.include[e]:
+            own = np.nonzero(pat.obj[:n] == e)[0]
+            flux = s.emitted[name] * L.areas / L.areas.sum()
+            phi_e[own] = np.bincount(L.self_dst, weights=flux[L.self_src] * L.self_frac, minlength=len(own))
+        phi_d += phi_e
+    return phi_d, scales

@@ -1,0 +1,160 @@
+"""Exchange levels: the exchange on coarser patches than the ones reported, chosen by the budget.
+
+    lv = coarse_level(s, factor)     # Level: coarse patches of every stage-1 object, fine -> coarse
+    e_fine = reconstruct(lv, s, e_coarse)  # E_indirect at the fine patches from the coarse solution
+
+The indirect light at a point integrates the radiosity of many patches, so the exchange needs far
+less resolution than what is reported (hierarchical radiosity, Hanrahan, Salzman & Aupperle 1991;
+clustering, Smits, Arvo & Greenberg 1994). A level cuts every object that has a patch size into
+patches `factor` times as large (make_patches on the same mesh, so each fine patch lies in the
+coarse patch that holds its centroid: its cluster); objects cut into their own triangles (lamps, a
+ballast) stay as they are. The exchange shoots between the coarse patches, each cluster's direct flux
+the sum of its fine patches'; what a cluster receives goes back to its fine patches (reconstruct: the
+cluster's irradiance plus its in-plane gradient, fitted by least squares to its neighbours on the
+same plane, clamped to their range, then rescaled so that the cluster's flux is kept exactly).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...core.mesh import make_patches
+from .patches import ExchangePatches
+
+FACTORS = (2, 3, 4, 6, 8, 12, 16)  # coarse patch size over the objects' own, coarsest last
+NEIGHBOURS_REACH = 2.5  # neighbours of a cluster: centroids within this x its patch size, same plane
+CHUNK = 256  # clusters fitted at once (against every cluster of their plane)
+
+
+@dataclass(frozen=True)
+class Level:
+    factor: int
+    pat: ExchangePatches  # the coarse patches of the stage-1 objects
+    cluster: np.ndarray  # (n_pat,) coarse patch of each fine patch
+    size_m: np.ndarray  # (n_coarse,) the patch size used per coarse patch (reach of its neighbours)
+
+
+def coarse_level(s, factor: int) -> Level:
+    """The Level of `factor` (module docstring) for the patches stage's Setup s."""
+    parts, cluster, sizes, start_f, start_c = [], [], [], 0, 0
+    for k, o in enumerate(s.objs):
+        if not s.include[k]:
+            continue
+        n_fine = int((s.pat.obj == k).sum())
+        if o.patch_size_m is None:
+            c = make_patches(o.mesh, None)
+            own = np.arange(n_fine)
+            size = np.sqrt(2.0 * c.areas)
+        else:
+            h = o.patch_size_m * factor
+            c = make_patches(o.mesh, h)
+            own = _locate(o.mesh, s.pat.centroids[start_f:start_f + n_fine], _fine_parents(o), c, h)
+            size = np.full(len(c), h)
+        parts.append((c.centroids, c.normals, c.areas, c.corners, np.full(len(c), k), np.full(len(c), s.rho_eff[k])))
+        cluster.append(own + start_c)
+        sizes.append(size)
+        start_f += n_fine
+        start_c += len(c)
+    pat = ExchangePatches(*(np.concatenate([q[i] for q in parts]) for i in range(6)))
+    return Level(factor=factor, pat=pat, cluster=np.concatenate(cluster), size_m=np.concatenate(sizes))
+
+
+def _fine_parents(o):
+    return make_patches(o.mesh, o.patch_size_m).parent
+
+
+def _locate(mesh, points, parents, coarse, h):
+    """Index into `coarse` (make_patches(mesh, h)) of the patch holding each point, which lies on
+    mesh triangle parents[i]: its barycentric (s, t) in the parent scaled by the parent's n gives the
+    cell (i, j) and whether it is the cell's upper or lower triangle; the coarse patches' own
+    centroids are keyed the same way."""
+    corners = mesh.corners
+    longest = np.sqrt(np.max([((corners[:, (k + 1) % 3] - corners[:, k]) ** 2).sum(-1) for k in range(3)], axis=0))
+    n = np.maximum(1, np.ceil(longest / h - 1e-9)).astype(np.int64)
+
+    def keys(p, par):
+        v0, e1, e2 = corners[par, 0], corners[par, 1] - corners[par, 0], corners[par, 2] - corners[par, 0]
+        d = p - v0
+        d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+        b1, b2 = (d * e1).sum(1), (d * e2).sum(1)
+        det = d11 * d22 - d12 * d12
+        S, T = (d22 * b1 - d12 * b2) / det * n[par], (d11 * b2 - d12 * b1) / det * n[par]
+        i = np.clip(np.floor(S), 0, n[par] - 1).astype(np.int64)
+        j = np.clip(np.floor(T), 0, n[par] - 1).astype(np.int64)
+        up = ((S - i) + (T - j) < 1.0) | (i + j >= n[par] - 1)
+        return ((par * (n.max() + 1) + i) * (n.max() + 1) + j) * 2 + up
+    kc = keys(coarse.centroids, coarse.parent)
+    order = np.argsort(kc)
+    kf = keys(points, parents)
+    pos = np.clip(np.searchsorted(kc[order], kf), 0, len(kc) - 1)
+    found = kc[order][pos] == kf
+    idx = order[pos]
+    if not found.all():  # a point on a cell's diagonal (rounding): the nearest coarse centroid of its parent
+        for q in np.nonzero(~found)[0]:
+            same = np.nonzero(coarse.parent == parents[q])[0]
+            idx[q] = same[np.argmin(((coarse.centroids[same] - points[q]) ** 2).sum(1))]
+    return idx
+
+
+def reconstruct(lv: Level, fine_pat, flux_c: np.ndarray, n_fine: int) -> np.ndarray:
+    """(n_fine,) flux per fine patch from the flux each coarse patch received (flux_c, (n_coarse,)):
+    irradiance E_c = flux_c / (its fine patches' area), plus the least-squares in-plane gradient
+    to its neighbours (same object, same plane, centroids within NEIGHBOURS_REACH x its size),
+    evaluated at the fine centroids, clamped to the range of E over the cluster and its
+    neighbours, then scaled so that the cluster's fine patches sum to flux_c exactly."""
+    cl = lv.cluster
+    nc = len(lv.pat.areas)
+    a_f = fine_pat.areas[:n_fine]
+    a_c = np.bincount(cl, weights=a_f, minlength=nc)
+    e_c = np.where(a_c > 0, flux_c / np.where(a_c > 0, a_c, 1.0), 0.0)
+    x_c = np.column_stack([np.bincount(cl, weights=a_f * fine_pat.centroids[:n_fine, j], minlength=nc)
+                           for j in range(3)]) / np.where(a_c > 0, a_c, 1.0)[:, None]
+    grad, lo, hi = _gradients(lv, x_c, e_c, a_c > 0)
+    e_f = e_c[cl] + np.einsum("ij,ij->i", grad[cl], fine_pat.centroids[:n_fine] - x_c[cl])
+    e_f = np.clip(e_f, lo[cl], hi[cl])
+    flux_f = e_f * a_f
+    got = np.bincount(cl, weights=flux_f, minlength=nc)
+    scale = np.where(got > 0, flux_c / np.where(got > 0, got, 1.0), 0.0)
+    even = (got <= 0) & (flux_c > 0)  # all clamped to 0: the cluster's flux spread by area
+    out = flux_f * scale[cl]
+    out[even[cl]] = (flux_c / np.where(a_c > 0, a_c, 1.0))[cl][even[cl]] * a_f[even[cl]]
+    return out
+
+
+def _gradients(lv: Level, x_c, e_c, ok):
+    """Per coarse patch: the in-plane gradient of E (weighted least squares, weights 1 / d^2, over its
+    neighbours) and the range [lo, hi] of E over it and its neighbours."""
+    p = lv.pat
+    nc = len(p.areas)
+    grad = np.zeros((nc, 3))
+    lo, hi = e_c.copy(), e_c.copy()
+    plane = np.round(np.column_stack([p.normals, np.einsum("ij,ij->i", p.normals, p.centroids)]), 6)
+    key = np.concatenate([p.obj[:, None].astype(float), plane], 1)
+    _, grp = np.unique(key, axis=0, return_inverse=True)
+    grp = np.asarray(grp).ravel()
+    for g in np.unique(grp):
+        idx = np.nonzero((grp == g) & ok)[0]
+        if len(idx) < 3:
+            continue
+        for a0 in range(0, len(idx), CHUNK):
+            _fit(idx, idx[a0:a0 + CHUNK], x_c, e_c, lv.size_m, p.normals, grad, lo, hi)
+    return grad, lo, hi
+
+
+def _fit(idx, rows, x_c, e_c, size_m, normals, grad, lo, hi):
+    """_gradients for the patches `rows` against the candidates idx (one plane)."""
+    d = x_c[idx][None, :, :] - x_c[rows][:, None, :]  # (r, m, 3)
+    r2 = (d ** 2).sum(-1)
+    near = (r2 > 0) & (r2 <= ((NEIGHBOURS_REACH * size_m[rows]) ** 2)[:, None])
+    w = np.where(near, 1.0 / np.where(r2 > 0, r2, 1.0), 0.0)
+    de = e_c[idx][None, :] - e_c[rows][:, None]
+    m = np.einsum("ab,abi,abj->aij", w, d, d)
+    rhs = np.einsum("ab,abi,ab->ai", w, d, de)
+    tr = np.trace(m, axis1=1, axis2=2) + 1e-30
+    n = normals[rows]
+    m += n[:, :, None] * n[:, None, :] * tr[:, None, None] + np.eye(3)[None] * 1e-9 * tr[:, None, None]
+    grad[rows] = np.linalg.solve(m, rhs[:, :, None])[:, :, 0]
+    big = np.where(near, de, 0.0)
+    lo[rows] = e_c[rows] + np.minimum(big.min(1), 0.0)
+    hi[rows] = e_c[rows] + np.maximum(big.max(1), 0.0)
