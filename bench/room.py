@@ -3,6 +3,7 @@ and Mitsuba 3 at several sample counts, in one run.
 
     .venv/bin/python bench/room.py                        # the table (hemilux at 3 tolerances, Mitsuba at 4 counts)
     .venv/bin/python bench/room.py --tolerances 0.005 --spp 64,256   # a subset
+    .venv/bin/python bench/room.py --tolerances 0.005 --spp "" --levels search   # the exchange on levels
     nice -n 15 .venv/bin/python bench/room.py --reference   # (re)write the reference (about 50 min loaded)
 
 Scene: blend_scenes/room/room.toml (make_room.py): a 4 x 4 x 2.8 m room, the spiral CFL (1000 lm,
@@ -116,6 +117,7 @@ def run_hemilux(tolerance, workers=2, toml_path=ROOM):
                "balance_error": r.balance_error, "balance_standard_error": r.balance_standard_error,
                "emitted": r.emitted_flux, "error_estimate_rms": r.error_estimate.get("rms"),
                "indirect_share": r.error_estimate.get("indirect_share"),
+               "indirect_estimate": r.error_estimate.get("indirect_estimate"),
                # the lamp's direct flux on the receivers' patches (centroid E x area): in this closed room
                # it should equal emitted x (1 - the lamp's self fraction) (bench/lamp_reflect.py: 0.4021)
                "direct_flux_on_receivers": float(sum((s.e_direct * s.areas).sum() for s in r.receivers)),
@@ -173,7 +175,11 @@ def main(argv=None):
     ap.add_argument("--reference", action="store_true", help="write bench/data/room_reference.json and stop")
     ap.add_argument("--ref-spp", default="2097152,2097152", help="the reference's samples: direct,indirect")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    ap.add_argument("--levels", default="1", help="the exchange's levels (solver/solves/radiosity/levels.LEVEL): 1 "
+                    "off (the default), 'search' the budget's search, another integer that level alone")
     args = ap.parse_args(argv)
+    from solver.solves.radiosity import levels
+    levels.LEVEL = None if args.levels == "search" else int(args.levels)
     if args.reference:
         sd, si = (int(x) for x in args.ref_spp.split(","))
         write_reference(sd, si, seed=1, argv=argv)

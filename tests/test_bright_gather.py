@@ -5,7 +5,7 @@ cannot see (so E_direct = 0 there and all of E is the plate's reflected light). 
 the plate covers about 0.6 pixels of the exchange hemicube at 64, so the hemicube's final gather
 gets each point's value in whole pixels or not at all; the focused gather must match the exact
 gather of the same patch radiosities, E(x) = sum_j B_j F(x -> j) with Lambert's closed-form
-point-to-polygon factors (view_factors.md; nothing blocks: the lamp is 6 cm beside every line of
+point-to-polygon factors (Baum, Rushmeier & Winget 1989; nothing blocks: the lamp is 6 cm beside every line of
 sight, checked below).
 
 Tolerances, derived:

@@ -159,3 +159,41 @@ def test_luminaire_light_output_ratio_against_the_photon_tracer():
     assert r.escaped_flux == pytest.approx(281.15, rel=0.005)
     assert r.light_output_ratio == pytest.approx(0.5223, rel=0.005)
     assert abs(r.balance_error) < 1e-3 * 900.0
+
+
+def _black_room_spiral():
+    """The spiral 2.0 m high, off centre, in a black 4 x 4 x 2.8 m room (floor, ceiling, walls
+    apart): absorbed flux per object = the first bounce's direct flux on it."""
+    lamp = spiral_cfl()
+    m = Mesh(lamp.vertices + np.array([1.3, 2.2, 2.0]), lamp.triangles, None, "Lamp")
+    room = box((0, 0, 0), (4, 4, 2.8), True)
+    z = room.corners[:, :, 2]
+    parts = {"Floor": (z < 1e-9).all(1), "Ceiling": (z > 2.8 - 1e-9).all(1)}
+    parts["Walls"] = ~(parts["Floor"] | parts["Ceiling"])
+    objs = [SceneObject("Lamp", m, "emitter", flux_lm=1000.0)]
+    objs += [SceneObject(k, Mesh(room.vertices, room.triangles[sel], None, k), "receiver", patch_size_m=0.5)
+             for k, sel in parts.items()]
+    return Scene(objs)
+
+
+def test_the_first_bounce_keeps_the_direct_stages_split_among_objects():
+    """Away from the lamp's near field the first bounce is scaled to the lamp side's flux by one
+    factor per lamp, not per object: the lines' split among the objects is quantised by their
+    directions (the issue's room: floor +6.6 %, walls -1.3 % at 128 directions), the direct stage's
+    is within its accuracy. Reference:
+    the same room's direct stage converged (focused views 128, the same patches; its flux per object
+    is the centroid rule's, a different method from the accuracy's pick), each object's share of
+    the flux on the room; asserted 0.5 % per object (the accuracy 0.01 run's direct error on whole
+    objects is well under its per-point 1 %; the per-object lines scaling missed by 1-7 %). The
+    common factor is the lines' total over the direct stage's: within 1 % of 1."""
+    sc = _black_room_spiral()
+    r = solve_scene(sc, SolveSettings(accuracy=0.01))
+    ref = solve_scene(sc, SolveSettings(method="focused", resolution=128))
+    names = ("Floor", "Ceiling", "Walls")
+    got = np.array([r.absorbed_flux[k] for k in names])
+    want = np.array([float((s.e_direct * s.areas).sum()) for s in ref.receivers])
+    assert [s.name for s in ref.receivers] == list(names)
+    np.testing.assert_allclose(got / got.sum(), want / want.sum(), rtol=0.005)
+    f = r.decisions["balance"]["direct_flux_scaled"]["factors"]["Lamp"]
+    assert len(set(f.values())) == 1 and abs(f["Floor"] - 1.0) < 0.01
+    assert abs(r.balance_error) < 1e-9 * 1000.0

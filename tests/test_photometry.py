@@ -9,7 +9,7 @@ References and tolerances:
 - Facets: a regular 64-gon's projected width varies by 1 - cos(pi / 64) = 0.12 %; icosphere level 3
   scaled to the sphere's area: projected area within 0.3 % of pi r^2 (closed_forms.sphere_mesh).
 - Quadrature (flux_integral): exact for I = a + b cos(gamma); for the cylinder's sin(gamma) term,
-  piecewise linear in cos(gamma) at 5 degrees is within 0.1 % (photometry.md section 4).
+  piecewise linear in cos(gamma) at 5 degrees is within 0.1 % (measured here; IES LM-63 zonal rule).
 """
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def _rot(axis, deg):
 
 
 def test_type_c_convention():
-    # photometry.md section 1: gamma 0 = nadir (-z), C0 = +x, C90 = +y, gamma 180 = +z
+    # Type C (ANSI/IES LM-63, as Radiance's source.cal): gamma 0 = nadir (-z), C0 = +x, C90 = +y, gamma 180 = +z
     np.testing.assert_allclose(type_c_direction(0.0, 0.0), [0, 0, -1], atol=1e-15)
     np.testing.assert_allclose(type_c_direction(0.0, 90.0), [1, 0, 0], atol=1e-15)
     np.testing.assert_allclose(type_c_direction(90.0, 90.0), [0, 1, 0], atol=1e-15)
@@ -102,7 +102,7 @@ def test_capped_cylinder():
     L = FLUX / area / np.pi
     cap = 0.5 * seg * (rad * np.pi / (seg * np.sin(np.pi / seg))) ** 2 * np.sin(2 * np.pi / seg)
     g = np.radians(r.gamma_angles_deg)
-    ref = L * (2 * rad * h * np.sin(g) + cap * np.abs(np.cos(g)))  # photometry.md section 8
+    ref = L * (2 * rad * h * np.sin(g) + cap * np.abs(np.cos(g)))  # cylinder with caps: Lambert's cosine law per face
     assert np.abs(r.intensity_cd - ref[None, :]).max() < 0.01 * ref.max()
     assert abs(r.flux_out / FLUX - 1) < 0.002
 
@@ -217,7 +217,7 @@ def test_bad_input(kw, msg):
 
 def test_photometric_distance_of_a_disk_is_five_diameters():
     """Lambertian disk of diameter D: on its axis the inverse-square value is high by (r / d)^2
-    (photometry.md section 5), 1 % at d = 5 D; off the axis the error is smaller (measured on the
+    (IES Lighting Handbook, inverse-square law), 1 % at d = 5 D; off the axis the error is smaller (measured on the
     64-point sphere: the on-axis point decides). Table and near field are both exact here (analytic,
     convex), so the only approximations are the tabulation (bilinear, 5 x 2.5 degrees: < 0.05 % for
     a cosine) and the log-linear interpolation between spheres, exact for an error ~ d^-2."""

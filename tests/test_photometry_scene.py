@@ -49,8 +49,8 @@ def _solve(sc):
 
 def test_flux_out_is_the_scenes_escaped_flux():
     """Tolerance 2 % of the escaped flux: the hemicube 64 exchange's factors are within about 1 %
-    (the delta form factors' pixel error at 64 on patches a few pixels wide, view_factors.md
-    hemicube error data), the table's quadrature on C 15 / gamma 7.5 degrees and its resolution
+    (the delta form factors' pixel error at 64 on patches a few pixels wide, Cohen &
+    Greenberg 1985), the table's quadrature on C 15 / gamma 7.5 degrees and its resolution
     (tolerance 0.005 of I_max) add well under 1 %; the residual (1e-5 of 100 lm) is negligible."""
     sc = luminaire(0.8)
     sres = _solve(sc)

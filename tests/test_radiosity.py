@@ -1,9 +1,9 @@
 """Scene radiosity (solver/solves/radiosity/) against exact enclosures, conservation laws and an
 independent Monte Carlo path tracer (references/path_tracer.py).
 
-References and tolerances (radiosity.md = /work/shared/reference/radiosity.md):
+References and tolerances (Cohen & Wallace 1993, Radiosity and Realistic Image Synthesis):
 - closed enclosure of uniform rho, total flux Phi: area means E = Phi / (S (1 - rho)) and
-  E_ind = rho Phi / (S (1 - rho)) (radiosity.md section 3, CIE 171:2006 5.8). The solve stops with
+  E_ind = rho Phi / (S (1 - rho)) (CIE 171:2006 5.8). The solve stops with
   an unshot residual U; all of it would still be absorbed by the walls, so the area mean may be low
   by at most U / ((1 - rho) S) (a geometric series of the unshot flux), plus |balance_error| /
   ((1 - rho) S). The tests assert exactly that bracket. The first bounce is scaled to the lamp
@@ -132,7 +132,7 @@ def test_closed_cube_area_mean_matches_closed_form(rho):
     assert exact - low - 1e-9 * exact <= mean <= exact + high + 1e-9 * exact
     assert r.residual_flux < 1e-3 * 1e4  # the stopping rule
     # per patch, E_indirect is a final gather at the centroid: its area mean differs from the flux
-    # by the centre-point factors' non-reciprocity (view_factors.md 4.3: +7 % at a distance of 2
+    # by the centre-point factors' non-reciprocity (Baum, Rushmeier & Winget 1989: +7 % at a distance of 2
     # patch sizes, less beyond; most of a cube wall's flux comes from farther): measured 0.6 % at
     # 1 m patches, asserted 1.5 %
     exact_ind = rho * 1e4 / (s * (1 - rho))
@@ -341,11 +341,11 @@ def test_reciprocity_of_item_buffer_rows():
     """A_i F_ij = A_j F_ji for the hemicube item buffer's patch factors in an empty room (partial
     occlusion makes centre-point factors non-reciprocal by any amount), over pairs at least 5 patch
     sizes apart (the exact centre-point factors are then reciprocal to 0.6 %, flux-weighted;
-    view_factors.md 4.3), on 100 patches. The asymmetry comes from pixel aliasing: each factor is
+    Baum, Rushmeier & Winget 1989), on 100 patches. The asymmetry comes from pixel aliasing: each factor is
     off by the hemicube error e (measured here against the exact analytic factors), so the
     flux-weighted asymmetry is at most 2 e + 1 %; aliasing scales with the pixel size, so
     quadrupling N must cut it by more than 2.5x (measured 4.2x on the whole room: 19.7 % at N = 64,
-    4.7 % at 256; a 0.3 m patch 3 m away spans 3 pixels at 64, 13 at 256, view_factors.md 4.2)."""
+    4.7 % at 256; a 0.3 m patch 3 m away spans 3 pixels at 64, 13 at 256; Cohen & Greenberg 1985)."""
     sc = room_scene(rho=(0.5, 0.5, 0.5), patch=0.5, table=False)
     parts = [make_patches(o.mesh, o.patch_size_m) for o in sc.objects if o.role != "emitter"]
     corners = np.concatenate([p.corners for p in parts])

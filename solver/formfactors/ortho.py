@@ -1,7 +1,7 @@
 """Parallel (orthographic) z-buffered views of an emitter: its visible projected area per direction.
 
 The far-field intensity of a Lambertian surface toward a direction d is I(d) = sum_f L_f A_f
-max(0, n_f . d) V_f(d) (photometry.md section 4): the projected area of what an observer infinitely
+max(0, n_f . d) V_f(d) (Lambert's cosine law; Ashdown 1993): the projected area of what an observer infinitely
 far away along d sees, weighted by radiance. An orthographic camera looking along -d computes it
 with the z-buffer of raster.py: the parallel projection gives the cosine, the depth test the
 self-shadowing and the occluders, and every pixel weighs the same area (pixel side^2).

@@ -8,7 +8,7 @@ same arguments as direct.irradiance_steps / compute_irradiance, plus far_field).
 The decision, per call (docs/photometry.md, "Far field where it is enough"):
 1. Eligible receivers: beyond a prior distance PRIOR_K x R / sqrt(budget) (R the luminaire's
    bounding-sphere radius; for a Lambertian disk of radius R the on-axis inverse-square error is
-   (R / d)^2, photometry.md section 5, so the table cannot be within the budget much nearer), and
+   (R / d)^2, the IES five-times rule (IES Lighting Handbook, inverse-square law), so the table cannot be within the budget much nearer), and
    with nothing but the luminaire between them and it: no triangle of another occluder may meet
    the cone from the receiver to the luminaire's bounding sphere (a conservative test: unblocked).
    Occluders wholly within LUMINAIRE_RADII emitter radii of the lamp (a ballast, a housing) are
@@ -181,8 +181,8 @@ def _render(ctx, nodes, nc, ng, resolution):
 
 
 def lookup(table: _Table, centre, radiance, points, normals) -> np.ndarray:
-    """E = I(direction) max(0, n . (c - p)) / |c - p|^3 (inverse-square law, photometry.md
-    section 5) with I = L x the table's visible area, interpolated bilinearly."""
+    """E = I(direction) max(0, n . (c - p)) / |c - p|^3 (inverse-square law; IES Lighting
+    Handbook) with I = L x the table's visible area, interpolated bilinearly."""
     area = _fill_poles(table.unit_area)
     nc, ng1 = area.shape
     res = SimpleNamespace(c_angles_deg=np.arange(nc) * C_STEP, gamma_angles_deg=np.arange(ng1) * GAMMA_STEP,

@@ -1,11 +1,11 @@
 """Far-field photometry of an emitter (and its occluders): the Type C intensity table I(C, gamma).
 
 I(d) = sum over the visible emitting surface of L x projected area, L = M / pi (Lambertian, M the
-exitance; photometry.md section 4), from one parallel z-buffered view per direction
+exitance; Ashdown 1993, near-field photometry), from one parallel z-buffered view per direction
 (formfactors/ortho.py). The lamp shadows itself and the occluders shadow it; a triangle emits only
 from its front side, as everywhere in the solver.
 
-Type C convention (photometry.md section 1, as Radiance and LM-72 CCE): in the lamp's own
+Type C convention (ANSI/IES LM-63 and LM-72 CCE, as Radiance's source.cal): in the lamp's own
 coordinates, gamma = 0 toward -z (nadir), gamma = 180 toward +z (zenith); C = 0 toward +x,
 C = 90 toward +y (counterclockwise seen from above):
     d = (sin g cos C, sin g sin C, -cos g).
@@ -109,7 +109,7 @@ def type_c_angles(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def flux_integral(gamma_deg: np.ndarray, intensity: np.ndarray) -> float:
     """Integral of I over the sphere for a full periodic C grid (Nc, Ng), C evenly spaced.
 
-    Phi = sum_C dC sum_i (I_i + I_i+1)/2 (cos g_i - cos g_i+1) (photometry.md section 4): I taken
+    Phi = sum_C dC sum_i (I_i + I_i+1)/2 (cos g_i - cos g_i+1) (zonal lumens, IES LM-63 / CIE 84): I taken
     piecewise linear in cos(gamma) within a C plane, each plane weighted by its trapezoid share
     dC = 2 pi / Nc of the azimuth. Exact for I = a + b cos(gamma) (a sphere, a disk)."""
     cg = np.cos(np.radians(gamma_deg))
@@ -395,7 +395,7 @@ def compute_photometry(emitter: Mesh, *, flux_lm=None, flux_w=None, occluders=()
 
 
 def _analytic_intensity(dirs, normals, la, report, chunk=2_000_000):
-    """I(d) = sum_f L_f A_f max(0, n_f . d), no occlusion (photometry.md section 4)."""
+    """I(d) = sum_f L_f A_f max(0, n_f . d), no occlusion (Lambert's cosine law)."""
     out = np.empty(len(dirs))
     step = max(1, chunk // max(1, len(normals)))
     for s in range(0, len(dirs), step):

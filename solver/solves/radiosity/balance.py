@@ -45,9 +45,10 @@ def balance_stage(s, m, lamp, x) -> Balance:
                               "reflected_first_bounce": float(m.u0.sum()),
                               "direct_flux_scaled": {
                                   "factors": m.scales,
-                                  "why": "per emitter and object, the patches' direct flux (E at the centroids x "
-                                         "areas) scaled to the lamp side's flux on that object (membership."
-                                         "first_bounce); E_direct at the points is reported unscaled"}})
+                                  "why": "per emitter, the patches' direct flux (E at the centroids x areas) scaled "
+                                         "to the lamp side's flux: per object in the lamp's near field, by one "
+                                         "factor on the others (membership.first_bounce); E_direct at the points "
+                                         "is reported unscaled"}})
 
 
 def _absorbed(s, m, lamp, x, receiver_side) -> dict:

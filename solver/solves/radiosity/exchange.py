@@ -24,6 +24,9 @@ from ...core.geometry import can_block
 from ...core.pool import split_blocks
 from ...formfactors.itembuffer import chunk_size, object_rows, targets_context
 from .lamp_rows import lamp_shooter, shoot_lamp
+from . import levels
+from .gather import GatherJob, gather_job
+from .levels import EXCHANGE_SHARE, coarse_level, level_factors, level_members, reconstruct
 from .standin import coarse_rows, row_targets, stand_in_decisions, stand_ins
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
@@ -82,11 +85,13 @@ class Shot:
 
 @dataclass(frozen=True)
 class Exchange:
-    shot: Shot
+    shot: Shot  # at the reported patches (every exchange patch of Members)
     residual: float
     converged: bool
     rows: StoredRows | None  # None: no exchange (no indirect light)
     decisions: dict | None  # decisions["exchange"]; None: no exchange
+    receivers_from_shot: bool = False  # E_indirect at the receivers is the shot's (a coarser level ran)
+    alternative: Shot | None = None  # the next coarser level's shot (the indirect error estimate)
 
 
 def rows_job(job: RowsJob) -> SparseRows:
@@ -108,7 +113,8 @@ def rows_job(job: RowsJob) -> SparseRows:
 
 def exchange_stage(s, d, m, lamp, settings, workers, runner):
     """Stage 5 (module docstring); d, m, lamp: Direct, Members, LampSide. Yields progress, returns
-    Exchange."""
+    Exchange. With an accuracy, the exchange runs on coarser patches than the reported ones when the
+    budget allows (levels.py, _by_levels)."""
     n_obj = len(s.objs)
     if not (s.indirect and len(m.shooters) and m.u0.sum() > 0):
         nothing = Shot(np.zeros(m.n_ex), np.zeros(m.n_ex), np.zeros(n_obj), 0.0, 0, m.u0.copy())
@@ -117,8 +123,41 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
     ex_res = settings.exchange_resolution or EXCHANGE_RESOLUTION
     analytic, dec = _form_factor_choice(s, m, ex_res)
     standins = stand_ins(s.objs, s.emit_idx, m.include, s.rho_eff, settings)
+    factors = level_factors(s, m, settings, levels.LEVEL)
+    fine_targets = targets_context(m.pat.corners)
+    if factors:
+        shot, alt, run, dec_levels = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors,
+                                                          settings, workers, runner)
+        dec["levels"] = dec_levels
+    else:
+        run = yield from _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner)
+        shot, alt = run.shot, None
+    dec.update(run.decisions)
+    fine = run.factor == 1
+    residual = float(shot.unshot.sum())
+    rows = StoredRows(blocks=run.stored if fine else {}, shooters=run.plan.shooters if fine else np.zeros(0, int),
+                      bounds=run.plan.bounds if fine else np.zeros(1, int), targets=fine_targets,
+                      cull=s.closed_obj[m.pat.obj], n_obj=n_obj, resolution=ex_res, analytic=analytic)
+    return Exchange(shot, residual, residual < settings.tolerance * s.total_emitted, rows, dec,
+                    receivers_from_shot=not fine, alternative=alt)
+
+
+class Run(NamedTuple):
+    shot: Shot  # at the level's patches
+    plan: RowBlocks
+    stored: dict
+    decisions: dict
+    factor: int  # the level's patch size over the reported one (1: the reported patches)
+
+
+def _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner, factor=1, direct=None):
+    """Rows and shooting on the patches of m (Members, the reported ones or a level's); returns Run."""
     reflecting = [e for e in s.emit_idx if s.include[e]]
-    lamps = {e: lamp_shooter(s, d, m, e, lamp.lamps[e], ex_res) for e in reflecting}
+    if direct is None:
+        direct = {e: np.concatenate([d.per_emitter[s.objs[e].name][:s.n_pat] * m.pat.areas[:s.n_pat],
+                                     np.zeros(m.n_ex - s.n_pat)]) for e in reflecting}
+    lamps = {e: lamp_shooter(s, m, e, lamp.lamps[e], ex_res, direct[e]) for e in reflecting}
+    dec = {}
     if lamps:
         dec["reflecting_lamps"] = {s.objs[e].name: ls.decisions for e, ls in lamps.items()}
     shooters = m.shooters[~np.isin(m.pat.obj[m.shooters], reflecting)]
@@ -134,10 +173,98 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
     if standins:
         dec["stand_ins"] = stand_in_decisions(s.objs, standins, plan.coarse, m.pat, plan.shooters, m.phi_d,
                                               shot.received)
-    residual = float(shot.unshot.sum())
-    rows = StoredRows(blocks=stored, shooters=plan.shooters, bounds=b_rows, targets=targets_context(m.pat.corners),
-                      cull=s.closed_obj[m.pat.obj], n_obj=n_obj, resolution=ex_res, analytic=analytic)
-    return Exchange(shot, residual, residual < settings.tolerance * s.total_emitted, rows, dec)
+    return Run(shot, plan, stored, dec, factor)
+
+
+def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, workers, runner):
+    """The exchange on levels from coarse to fine (levels.py) until two successive ones differ by
+    at most the exchange's share of the accuracy where E is reported: the grid points' E_indirect
+    gathered from each level's radiosity (RMS of the change relative to E; without grids, the
+    receivers' patches' received flux over area, area-weighted). The difference estimates the
+    coarser one's error and bounds the finer's (Richardson 1911); the finer is kept. Returns (shot
+    at the reported patches, the coarser one's (for the error estimate), the last Run, decisions)."""
+    budget = EXCHANGE_SHARE * settings.accuracy
+    report = _reported(s)
+    probe = _probe(s, d, m, report, ex_res, analytic, workers)
+    prev, prev_e, steps, run, shot = None, None, [], None, None
+    for f in factors:
+        lv = coarse_level(s, f) if f > 1 else None
+        lm, direct = level_members(s, d, m, lv) if lv else (m, None)
+        run = yield from _run(s, d, lm, lamp, standins, analytic, ex_res, settings, workers, runner, f, direct)
+        shot = to_fine(s, m, lv, run.shot) if lv else run.shot
+        e_ind = yield from probe.indirect(shot, runner)
+        step = {"factor": f, "shooting_patches": int(len(lm.shooters)), "patches": int(lm.n_ex)}
+        if prev_e is not None:
+            rel = (e_ind - prev_e) / np.maximum(probe.e_dir + e_ind, 1e-300)
+            step["difference_rms"] = float(np.sqrt((probe.weights * rel ** 2).sum() / probe.weights.sum()))
+            step["difference_max"] = float(np.abs(rel).max())
+        steps.append(step)
+        if prev_e is not None and step["difference_rms"] <= budget:
+            break
+        prev, prev_e = shot, e_ind
+    dec = {"budget": budget, "measured_at": probe.where, "rule": (
+        f"levels of {factors} x the objects' patch size, coarse to fine, until two successive ones differ "
+        f"by at most the exchange's share {EXCHANGE_SHARE:g} x accuracy (RMS over {probe.where} of the change "
+        "in E_indirect relative to E); the finer is kept, the difference is its estimate"),
+        "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("difference_rms"),
+        "estimate_max": steps[-1].get("difference_max")}
+    return shot, prev, run, dec
+
+
+@dataclass(frozen=True)
+class _Probe:
+    """Where _by_levels compares the levels: the grid points (gathered, gather.gather_job) or the
+    receivers' patches (the shot's received flux over area)."""
+    where: str
+    e_dir: np.ndarray
+    weights: np.ndarray
+    jobs: list  # GatherJob per block without b (the grid points), [] for the patches
+    bounds: np.ndarray
+    report: np.ndarray
+    m: object
+
+    def indirect(self, shot, runner):
+        pat = self.m.pat
+        if not self.jobs:
+            return shot.received[self.report] / pat.areas[self.report]
+        b = pat.rho * (self.m.phi_d + shot.received) / pat.areas
+        out = np.zeros(self.bounds[-1])
+        for i, res in runner.run(gather_job, [j._replace(b=b) for j in self.jobs]):
+            out[self.bounds[i]:self.bounds[i + 1]] = res
+        yield "final gather", int(self.bounds[-1]), int(self.bounds[-1])
+        return out
+
+
+def _probe(s, d, m, report, ex_res, analytic, workers) -> _Probe:
+    if not s.grids:
+        return _Probe("the receivers' patches", d.e_dir[report], m.pat.areas[report], [], np.zeros(1, int), report, m)
+    gp = np.concatenate(s.grid_pts)
+    gn = np.concatenate([g.normals for g in s.grids])
+    tg = targets_context(m.pat.corners)
+    b = split_blocks(len(gp), workers)
+    jobs = [GatherJob(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], tg, s.closed_obj[m.pat.obj], m.pat.obj, len(s.objs),
+                      ex_res, analytic, None) for i in range(len(b) - 1)]
+    return _Probe("the grid points", d.e_dir[s.n_pat:], np.ones(len(gp)), jobs, np.asarray(b), report, m)
+
+
+def to_fine(s, m, lv, shot: Shot) -> Shot:
+    """A level's Shot on the reported patches (levels.reconstruct; the joined lamps as they were):
+    each cluster's received flux and its unshot flux (by area) go to its fine patches, every total
+    kept."""
+    n, nc = s.n_pat, len(lv.pat.areas)
+    received = np.concatenate([reconstruct(lv, m.pat, shot.received[:nc], n), shot.received[nc:]])
+    a_f = m.pat.areas[:n]
+    a_c = np.bincount(lv.cluster, weights=a_f, minlength=nc)
+    unshot = np.concatenate([shot.unshot[:nc][lv.cluster] * a_f / a_c[lv.cluster], shot.unshot[nc:]])
+    return Shot(received=received, absorbed=(1.0 - m.pat.rho) * received, back_absorbed=shot.back_absorbed,
+                escaped=shot.escaped, iterations=shot.iterations, unshot=unshot)
+
+
+def _reported(s):
+    """The stage-1 patches whose E is reported (receivers'), or all of them when there are none."""
+    recv = [k for k, o in enumerate(s.objs) if o.role == "receiver"]
+    idx = np.nonzero(np.isin(s.pat.obj, recv))[0]
+    return idx if len(idx) else np.arange(s.n_pat)
 
 
 def _form_factor_choice(s, m, ex_res):
@@ -162,7 +289,8 @@ def _row_blocks(s, m, shooters, standins, analytic, ex_res, workers, tolerance) 
         return RowBlocks(jobs=[], bounds=np.zeros(1, dtype=int), shooters=shooters, coarse={})
     sp, sn = m.p_off[shooters], m.pat.normals[shooters]
     # row weights: the first bounce, plus a uniform share of it for rows in the lamps' shadow
-    w = m.u0[shooters] + m.pat.rho[shooters] * m.pat.areas[shooters] * m.u0.sum() / m.pat.areas[:s.n_pat].sum()
+    first = np.asarray(s.include)[m.pat.obj]  # the patches in the exchange from the start
+    w = m.u0[shooters] + m.pat.rho[shooters] * m.pat.areas[shooters] * m.u0.sum() / m.pat.areas[first].sum()
     coarse = {e: coarse_rows(sp, sn, w, si.centre, si.radius, tolerance / len(standins))
               for e, si in standins.items()}
     lamps = list(standins)

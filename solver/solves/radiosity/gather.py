@@ -2,7 +2,9 @@
 
 A final gather E_indirect(x) = sum_j B_j F(x -> j), B_j = rho_j (E_direct_j + E_indirect_j) the
 patches' radiosity, by the same kind of row as the exchange (the stored rows where there are, item
-buffers elsewhere): smooth per point, while the shooting's fluxes stay the balance. Light
+buffers elsewhere): smooth per point, while the shooting's fluxes stay the balance. When the
+exchange ran on a coarser level (levels.py), the receivers' patches take E_indirect from its shot
+(received flux over area, reconstructed from the clusters) and only the grid points gather. Light
 re-reflected by a lamp (rho > 0) counts as indirect. Small bright patches (bright_objects: an
 occluder or emitter that reflects, seen by the median result point in fewer exchange-hemicube pixels
 than BRIGHT_MAX_PIXELS) are gathered first in pixels, to size their share of E, then, when that share
@@ -72,9 +74,12 @@ def gather_stage(s, d, m, x, settings, workers, runner):
     e_ind_pat = np.zeros(m.n_ex)
     e_ind_grid, dec = [], {}
     if s.indirect and bvals.any() and x.rows is not None:
-        e_ind, dec = yield from _final_gather(s, m, d.e_dir, x.rows, bvals, recv_idx, settings, workers, runner)
-        e_ind_pat[recv_idx] = e_ind[:len(recv_idx)]
-        k = len(recv_idx)
+        at = recv_idx[:0] if x.receivers_from_shot else recv_idx  # a coarser level: the receivers' from the shot
+        e_ind, dec = yield from _final_gather(s, m, d.e_dir, x.rows, bvals, at, settings, workers, runner)
+        e_ind_pat[at] = e_ind[:len(at)]
+        if x.receivers_from_shot:
+            e_ind_pat[recv_idx] = x.shot.received[recv_idx] / pat.areas[recv_idx]
+        k = len(at)
         for g in s.grids:
             e_ind_grid.append(e_ind[k:k + len(g.points)])
             k += len(g.points)

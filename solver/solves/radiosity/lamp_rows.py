@@ -66,9 +66,10 @@ def clusters(centroids, normals, areas, radius, most=LAMP_CLUSTERS):
     return grp, order[np.searchsorted(grp[order], np.arange(n))]
 
 
-def lamp_shooter(s, d, m, e, L, n: int) -> LampShooter:
+def lamp_shooter(s, m, e, L, n: int, direct) -> LampShooter:
     """The LampShooter of emitter e (in the exchange, reflectance > 0) from its LampFractions L;
-    n: the exchange's hemicube resolution for the cluster rows."""
+    n: the exchange's hemicube resolution for the cluster rows; direct: (n_ex,) the lamp's direct
+    flux per exchange patch (the spread where a cluster row misses an object)."""
     pat, n_obj = m.pat, len(s.objs)
     own = np.nonzero(pat.obj == e)[0]
     has = np.zeros(n_obj, dtype=bool)
@@ -88,23 +89,20 @@ def lamp_shooter(s, d, m, e, L, n: int) -> LampShooter:
         pts = lp.centroids[rep] + OFFSET_REL * rad * lp.normals[rep]
         tg = targets_context(pat.corners)
         f, _ = object_rows(pts, lp.normals[rep], tg, s.closed_obj[pat.obj], pat.obj, n_obj, n, False)
-        weights = _normalised(f, pat, d, s, e)
+        weights = _normalised(f, pat, direct, e)
         dec["spread"] = (f"over the other objects' patches by {len(rep)} cluster rows (hemicube {n}); how much "
                          f"reaches each object: the lines")
     return LampShooter(patches=own, self_src=L.self_src, self_dst=own[L.self_dst], self_frac=L.self_frac,
                        spread=spread, absorb=absorb, sky=L.sky, cluster=cl, weights=weights, decisions=dec)
 
 
-def _normalised(f, pat, d, s, e):
+def _normalised(f, pat, direct, e):
     """Each object's block of each cluster row f (C, n_ex) scaled to sum to 1; a block the row
     misses takes the lamp's direct flux on that object's patches, or their areas."""
     obj = pat.obj
-    n_obj = int(obj.max()) + 1
     w = f.copy()
     w[:, obj == e] = 0.0
-    direct = np.zeros(len(obj))
-    direct[:s.n_pat] = d.per_emitter[s.objs[e].name][:s.n_pat] * pat.areas[:s.n_pat]
-    for k in range(n_obj):
+    for k in range(int(obj.max()) + 1):
         sel = obj == k
         if k == e or not sel.any():
             continue

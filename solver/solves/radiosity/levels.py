@@ -15,7 +15,7 @@ same plane, clamped to their range, then rescaled so that the cluster's flux is 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,6 +23,10 @@ from ...core.mesh import make_patches
 from .patches import ExchangePatches
 
 FACTORS = (2, 3, 4, 6, 8, 12, 16)  # coarse patch size over the objects' own, coarsest last
+LEVEL_MIN_SHOOTERS = 200  # the coarsest level tried has at least this many shooting patches
+EXCHANGE_SHARE = 0.6  # the exchange's share of the accuracy (budget: 0.6^2 + 0.6^2 + 0.5^2 < 1)
+LEVEL = 1  # 1: off (the exchange on the reported patches; the default until the levels are validated on the
+# room, docs/speed_plan.md); None: the search (level_factors); another factor: that level alone (bench/room.py --levels)
 NEIGHBOURS_REACH = 2.5  # neighbours of a cluster: centroids within this x its patch size, same plane
 CHUNK = 256  # clusters fitted at once (against every cluster of their plane)
 
@@ -42,8 +46,8 @@ def coarse_level(s, factor: int) -> Level:
         if not s.include[k]:
             continue
         n_fine = int((s.pat.obj == k).sum())
-        if o.patch_size_m is None:
-            c = make_patches(o.mesh, None)
+        if o.patch_size_m is None or o.role == "emitter":  # own triangles, or a lamp's (lamp_side.py)
+            c = make_patches(o.mesh, o.patch_size_m)
             own = np.arange(n_fine)
             size = np.sqrt(2.0 * c.areas)
         else:
@@ -58,6 +62,48 @@ def coarse_level(s, factor: int) -> Level:
         start_c += len(c)
     pat = ExchangePatches(*(np.concatenate([q[i] for q in parts]) for i in range(6)))
     return Level(factor=factor, pat=pat, cluster=np.concatenate(cluster), size_m=np.concatenate(sizes))
+
+
+def level_factors(s, m, settings, forced=None) -> list:
+    """The factors the exchange runs, coarse to fine (1 last: the reported patches), or [] for the
+    reported patches alone: without an accuracy, when no object has a patch size to coarsen, or when
+    even the first factor leaves fewer than LEVEL_MIN_SHOOTERS shooting patches. forced: LEVEL."""
+    if forced is not None:
+        return [] if forced == 1 else [forced]
+    if settings.accuracy is None or not any(s.include[k] and o.patch_size_m is not None and o.role != "emitter"
+                                            for k, o in enumerate(s.objs)):
+        return []
+    ok = [f for f in FACTORS if _shooters(s, f) >= LEVEL_MIN_SHOOTERS]
+    if not ok:
+        return []
+    return [f for f in reversed(FACTORS) if f <= max(ok)] + [1]
+
+
+def _shooters(s, factor) -> int:
+    """Shooting patches at a level (make_patches' counts: cheap, no geometry kept)."""
+    n = 0
+    for k, o in enumerate(s.objs):
+        if s.include[k] and s.rho_eff[k] > 0:
+            h = o.patch_size_m * factor if o.patch_size_m is not None and o.role != "emitter" else o.patch_size_m
+            n += len(make_patches(o.mesh, h))
+    return n
+
+
+def level_members(s, d, m, lv: Level):
+    """(Members on the level's patches, {reflecting emitter: its direct flux per level patch}): the
+    stage-1 patches replaced by the level's, each cluster's direct flux the sum of its fine
+    patches'; the lamps that joined as absorbers as they were."""
+    n, nc = s.n_pat, len(lv.pat.areas)
+    pat = ExchangePatches(*(np.concatenate([getattr(lv.pat, f), getattr(m.pat, f)[n:]])
+                            for f in ("centroids", "normals", "areas", "corners", "obj", "rho")))
+    phi_d = np.concatenate([np.bincount(lv.cluster, weights=m.phi_d[:n], minlength=nc), m.phi_d[n:]])
+    p_off = np.concatenate([lv.pat.centroids + s.d_off * lv.pat.normals, m.p_off[n:]])
+    u0 = pat.rho * phi_d
+    lm = replace(m, pat=pat, p_off=p_off, phi_d=phi_d, u0=u0, shooters=np.nonzero(pat.rho > 0)[0], n_ex=len(pat.areas))
+    direct = {e: np.concatenate([np.bincount(lv.cluster, weights=d.per_emitter[s.objs[e].name][:n] * m.pat.areas[:n],
+                                             minlength=nc), np.zeros(m.n_ex - n)])
+              for e in s.emit_idx if s.include[e]}
+    return lm, direct
 
 
 def _fine_parents(o):

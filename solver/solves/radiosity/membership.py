@@ -20,6 +20,8 @@ from ...core.geometry import sphere_interception
 from ...core.mesh import bounding_sphere
 from .patches import ExchangePatches, exchange_patches
 
+NEAR_FIELD = 1.0  # near_objects: a patch wider than this x its distance to the lamp (first_bounce)
+
 
 @dataclass(frozen=True)
 class Members:
@@ -77,30 +79,48 @@ def membership_stage(s, d, lamp, settings) -> Members:
 
 
 def first_bounce(s, d, lamp):
-    """(phi_d (n_pat,), scales): the direct flux on each patch's front side. Per emitter and object,
-    the centroid rule's flux (E_direct at the centroids x areas) scaled to the lamp side's flux on
-    that object (Phi_e x its front fraction: lines over the lamp's every patch, or exact factors), so
-    that the first bounce carries the flux the lamp side says arrives there (the centroid rule errs
-    where E curves across a patch: -0.6 % on the luminaire's reflector, 0.02 % on the room's walls)
-    and the balance closes; E_direct at the points is reported unscaled. An emitter that reflects
-    takes its light on its own patches from the lines themselves (Phi_e (A_i / A_e) f_ij from its
-    patch i to its patch j). scales: {emitter name: {object name: factor}}."""
+    """(phi_d (n_pat,), scales): the direct flux on each patch's front side. Per emitter, the
+    centroid rule's flux (E_direct at the centroids x areas) scaled to the lamp side's flux (Phi_e
+    x the front fractions: lines over the lamp's every patch, or exact factors), so that the first
+    bounce carries the flux the lamp side says leaves the lamp and the balance closes; E_direct at
+    the points is reported unscaled. Objects in the lamp's near field (near_objects: a patch wider
+    than its distance to the lamp, where the centroid rule errs: -0.6 % on the luminaire's
+    reflector) take the lines' flux each; the others share what the lines send to them by one
+    factor, keeping the direct stage's split among them, which is within its accuracy, while the
+    lines' split is quantised by their directions (the room at 128 directions: floor +6.6 %, table
+    +4.7 %, walls -1.3 % against the direct stage at accuracy 0.02, its E_indirect then 1 % low
+    against the path tracer). An emitter that reflects takes its light on its own patches from the
+    lines themselves (Phi_e (A_i / A_e) f_ij from its patch i to its patch j).
+    scales: {emitter name: {object name: factor}}."""
     pat, objs, n = s.pat, s.objs, s.n_pat
     phi_d = np.zeros(n)
     scales = {}
     for e in s.emit_idx:
         name, L = objs[e].name, lamp.lamps[e]
         phi_e = d.per_emitter[name][:n] * pat.areas[:n]
+        near = near_objects(objs[e].mesh, pat, n, len(objs))
+        others = [k for k in np.unique(pat.obj[:n]) if k != e]
+        groups = [[k] for k in others if near[k]] + [[k for k in others if not near[k]]]
         scales[name] = {}
-        for k in np.unique(pat.obj[:n]):
-            sel = pat.obj[:n] == k
-            got, want = float(phi_e[sel].sum()), s.emitted[name] * float(L.front[k])
-            if k != e and got > 0:
+        for grp in groups:
+            sel = np.isin(pat.obj[:n], grp)
+            got, want = float(phi_e[sel].sum()), s.emitted[name] * float(sum(L.front[k] for k in grp))
+            if grp and got > 0:
                 phi_e[sel] *= want / got
-                scales[name][objs[k].name] = want / got
+                scales[name].update({objs[k].name: want / got for k in grp})
         if s.include[e]:
             own = np.nonzero(pat.obj[:n] == e)[0]
             flux = s.emitted[name] * L.areas / L.areas.sum()
             phi_e[own] = np.bincount(L.self_dst, weights=flux[L.self_src] * L.self_frac, minlength=len(own))
         phi_d += phi_e
     return phi_d, scales
+
+
+def near_objects(lamp_mesh, pat, n, n_obj) -> np.ndarray:
+    """(n_obj,) bool: objects with a patch wider (sqrt(2 area)) than NEAR_FIELD x its centroid's
+    distance to the lamp's bounding sphere (the luminaire's reflector 4.1 and ballast; the room's
+    and the office's surfaces at most 0.35: scripts in docs/speed_plan.md)."""
+    c, r = bounding_sphere(lamp_mesh.corners.reshape(-1, 3))
+    dist = np.maximum(np.linalg.norm(pat.centroids[:n] - c, axis=1) - r, 1e-300)
+    wide = np.sqrt(2.0 * pat.areas[:n]) > NEAR_FIELD * dist
+    return np.bincount(pat.obj[:n], weights=wide, minlength=n_obj) > 0

@@ -74,7 +74,7 @@ def scene_result(scene, s, d, m, lamp, x, g, b, seconds: float) -> SceneResult:
         escaped_over_emitted=b.escaped_over_emitted, decisions=dec, seconds=seconds, patches=m.n_ex,
         patch_radiosity={"corners": m.pat.corners, "object": m.pat.obj, "radiosity": g.radiosity},
         error_estimate=scene_error_estimate(d.estimates, d.per_emitter, receivers + grids, x.residual,
-                                         s.total_emitted))
+                                         s.total_emitted, (x.decisions or {}).get("levels")))
 
 
 def surfaces(s, m, d, g):
@@ -104,38 +104,55 @@ def surface(name, points, normals, areas, ed, ei) -> SurfaceResult:
     return SurfaceResult(name, points, normals, areas, e, ed, ei, st)
 
 
-def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, residual: float, emitted: float) -> dict:
+def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, residual: float, emitted: float,
+                         levels: dict | None = None) -> dict:
     """The summary's error_estimate: the direct stage's relative error, from each emitter's estimate
     (accuracy.py). At a point E_direct = sum_e E_e, so its relative error is a mean of the lamps'
     relative errors r_e weighted by w_e = E_e / E_direct; by Jensen's inequality its square is at
     most sum_e w_e r_e^2. Taking each lamp's r_e^2 at its mean rms_e^2 gives rms^2 = sum_e W_e rms_e^2,
     W_e the mean of w_e over the points (a weighted mean of the lamps' estimates: exact for one
     lamp, conservative where errors of lamps lit together partly cancel); max <= max_e max_e.
-    Relative to E = E_direct + E_indirect it is no larger (E >= E_direct). Not covered: indirect."""
+    Relative to E = E_direct + E_indirect it is no larger (E >= E_direct). levels: the exchange's
+    decisions["levels"] (exchange.py), when it ran on levels: their last difference (relative to E)
+    estimates the indirect part, which then joins by the same rule (accuracy/estimate.combine) with
+    the weights W_direct, W_indirect (the shares of E) and the indirect estimate relative to
+    E_indirect (the difference over W_indirect)."""
     rms = [v.get("rms") for v in per_emitter.values()]
     known = all(r is not None for r in rms) and bool(rms)
+    e = np.concatenate([s.e for s in surfaces]) if surfaces else np.zeros(0)
+    ei = np.concatenate([s.e_indirect for s in surfaces]) if surfaces else np.zeros(0)
+    share = float(ei.sum() / e.sum()) if e.sum() > 0 else 0.0
+    ind = levels.get("estimate") if levels else None
     if known:
         tot = sum(e_per_emitter.values())
         lit = tot > 0
         w = [float(np.mean(e_per_emitter[k][lit] / tot[lit])) if lit.any() else 1.0 / len(rms)
              for k in per_emitter]
         whole = combine([(wk, ErrorEstimate.from_dict(v)) for wk, v in zip(w, per_emitter.values())], "")
-    e = np.concatenate([s.e for s in surfaces]) if surfaces else np.zeros(0)
-    ei = np.concatenate([s.e_indirect for s in surfaces]) if surfaces else np.zeros(0)
-    share = float(ei.sum() / e.sum()) if e.sum() > 0 else 0.0
+        if ind is not None and 0 < share < 1:
+            r_i = ind / share
+            whole = combine([(1.0 - share, whole), (share, ErrorEstimate(r_i, max(r_i, (levels.get("estimate_max") or 0.0)
+                                                                                   / share), ""))], "")
+    direct_how = ("direct stage: each emitter's estimate (per_emitter; a pilot at two resolutions, as the "
+                  "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
+                  "of E_direct over the points), max = the largest")
+    covered = ind is not None and known
     return {
         "rms": whole.rms if known else None,
         "max": whole.max if known else None,
-        "how": ("direct stage: each emitter's estimate (per_emitter; a pilot at two resolutions, as the "
-                "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
-                "of E_direct over the points), max = the largest; relative to E it is at most that "
-                "(E >= E_direct)." if known else
+        "how": ((direct_how + "; the indirect part: the exchange's last two levels' difference (decisions "
+                 "exchange.levels), joined by the same rule with the shares of E as weights" if covered else
+                 direct_how + "; relative to E it is at most that (E >= E_direct).") if known else
                 "direct stage not estimated for " + ", ".join(k for k, v in per_emitter.items()
                                                              if v.get("rms") is None)),
-        "covers": "E_direct (the lamps' light with their self-shadowing and the occluders)",
-        "not_covered": ("E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
-                        "resolution and the final gather are not estimated; compare runs at two patch sizes "
-                        "or exchange resolutions. The stopping residual is residual_share of the emitted flux"),
+        "covers": ("E_direct (the lamps' light with their self-shadowing and the occluders)"
+                   + ("; E_indirect's patch size in the exchange (two levels' difference)" if covered else "")),
+        "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather at the grid points "
+                         "are not estimated" if covered else
+                         "E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
+                         "resolution and the final gather are not estimated; compare runs at two patch sizes "
+                         "or exchange resolutions") + ". The stopping residual is residual_share of the emitted flux"),
         "indirect_share": share,
+        "indirect_estimate": ind,
         "residual_share": residual / emitted if emitted > 0 else 0.0,
         "per_emitter": per_emitter}

@@ -1,0 +1,90 @@
+"""The exchange on coarser levels (solver/solves/radiosity/levels.py), off by default (levels.LEVEL
+= 1) and switched on here: its reconstruction against an exact linear field, its conservation
+against the closed enclosure's closed form, and its difference from the fine exchange against the
+estimate it reports.
+
+References and tolerances:
+- reconstruct: E linear on a plane is reproduced exactly by the cluster mean plus the least-squares
+  gradient (both exact for linear data) wherever the clamp to the neighbours' range does not act
+  (interior clusters); asserted to 1e-7 relative (the fit's regularisation is 1e-9 of its trace); each cluster's flux is kept to rounding.
+- closed cube of uniform rho, total flux Phi, area S: the area mean of E_indirect is
+  rho Phi / (S (1 - rho)) (CIE 171:2006 5.8); on a level the receivers' E_indirect is the shot's
+  received flux over area, so the mean closes like the fine shooting's: within the unshot residual's
+  bracket (test_radiosity.py's test_closed_cube_area_mean_matches_closed_form).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solver.core.lamps import box
+from solver.core.scene import Scene, SceneObject, SolveSettings
+from solver.solves.radiosity import levels, solve_scene
+from solver.solves.radiosity.levels import coarse_level, reconstruct
+from solver.solves.radiosity.patches import patches_stage
+
+
+def _cube(rho, patch):
+    room = box((0, 0, 0), (4, 4, 4), True, "Room")
+    return Scene([SceneObject("Lamp", box((1.99, 1.99, 1.99), (2.01, 2.01, 2.01), False, "Lamp"), "emitter",
+                                      flux_lm=1e4),
+                  SceneObject("Room", room, "receiver", reflectance=rho, patch_size_m=patch)])
+
+
+def test_reconstruct_reproduces_a_linear_field_and_keeps_each_clusters_flux():
+    sc = _cube(0.5, 0.25)  # 0.25 m patches (each face's two triangles cut 23 x 23), clusters of 1 m
+    s = patches_stage(sc, SolveSettings())
+    lv = coarse_level(s, 4)
+    n = s.n_pat
+    c, a = s.pat.centroids[:n], s.pat.areas[:n]
+    e_true = 3.0 + 0.7 * c[:, 0] - 0.4 * c[:, 1] + 0.2 * c[:, 2]
+    flux_c = np.bincount(lv.cluster, weights=e_true * a, minlength=len(lv.pat.areas))
+    flux_f = reconstruct(lv, s.pat, flux_c, n)
+    np.testing.assert_allclose(np.bincount(lv.cluster, weights=flux_f, minlength=len(flux_c)), flux_c, rtol=1e-12)
+    # interior clusters: every centroid of the cluster at least one coarse patch (1 m) from its face's edges
+    x = lv.pat.centroids[lv.cluster]
+    interior = ((np.minimum(x, 4.0 - x) > 1.0 - 1e-9) | (np.abs(x - 0.0) < 1e-9) | (np.abs(x - 4.0) < 1e-9)).all(1)
+    assert interior.sum() > 0.2 * n
+    np.testing.assert_allclose((flux_f / a)[interior], e_true[interior], rtol=1e-7)
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.8])
+def test_a_level_keeps_the_closed_cubes_mean(monkeypatch, rho):
+    monkeypatch.setattr(levels, "LEVEL", 4)  # 0.5 m patches (1,728) shot from 2 m ones (108)
+    r = solve_scene(_cube(rho, 0.5), SolveSettings(lamp_samples=0, accuracy=0.01))
+    ex = r.decisions["exchange"]
+    assert ex["levels"]["chosen_factor"] == 4 and ex["levels"]["steps"][0]["shooting_patches"] == 108
+    rec = r.receivers[0]
+    s = rec.areas.sum()
+    exact_ind = rho * 1e4 / (s * (1 - rho))
+    mean_ind = float((rec.e_indirect * rec.areas).sum() / s)
+    low = (r.residual_flux / (1 - rho) + abs(r.balance_error) + r.escaped_flux) / ((1 - rho) * s)
+    assert exact_ind - low - 1e-9 * exact_ind <= mean_ind <= exact_ind + abs(r.balance_error) / s + 1e-9 * exact_ind
+    assert abs(r.balance_error) < 1e-9 * 1e4
+
+
+def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch):
+    """The search (LEVEL None) on the cube at 0.5 m patches (1,728; levels 4, 3, 2 have 108, 192,
+    432 shooting patches; LEVEL_MIN_SHOOTERS set to 100 so that it starts at 4), accuracy 0.065
+    (budget 0.6 x 0.065 = 0.039): measured differences 4.34 % (4 -> 3), 3.64 % (3 -> 2), 2.51 %
+    (2 -> 1), so it stops at level 2, whose receivers' E differs from the fine exchange's (LEVEL 1)
+    by 2.75 % RMS, 11.0 % max (the coarse centroid factors near the cube's edges). Asserted as the
+    honesty rule (test_radiosity's test_accuracy_picks_the_resolution_and_its_estimate_is_honest):
+    the estimate (the last two levels' difference) at least the true RMS and at most 3 x it, its max
+    at least the true max; the scene's estimate then covers the indirect part."""
+    sc = _cube(0.8, 0.5)
+    monkeypatch.setattr(levels, "LEVEL_MIN_SHOOTERS", 100)
+    monkeypatch.setattr(levels, "LEVEL", 1)
+    fine = solve_scene(sc, SolveSettings(accuracy=0.065))
+    monkeypatch.setattr(levels, "LEVEL", None)
+    r = solve_scene(sc, SolveSettings(accuracy=0.065))
+    lv = r.decisions["exchange"]["levels"]
+    assert [st["factor"] for st in lv["steps"]] == [4, 3, 2] and lv["chosen_factor"] == 2
+    a = r.receivers[0].areas
+    rel = r.receivers[0].e / fine.receivers[0].e - 1.0
+    true = float(np.sqrt((a * rel ** 2).sum() / a.sum()))
+    assert true <= lv["estimate"] <= 3.0 * true
+    assert lv["estimate_max"] >= float(np.abs(rel).max())
+    est = r.error_estimate
+    assert est["indirect_estimate"] == lv["estimate"] and "E_indirect" in est["covers"]
+    assert est["rms"] >= lv["estimate"] and est["max"] >= lv["estimate_max"]
