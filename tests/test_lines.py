@@ -183,9 +183,11 @@ def test_the_first_bounce_keeps_the_direct_stages_split_among_objects():
     is within its accuracy. Reference:
     the same room's direct stage converged (focused views 128, the same patches; its flux per object
     is the centroid rule's, a different method from the accuracy's pick), each object's share of
-    the flux on the room; asserted 0.5 % per object (the accuracy 0.01 run's direct error on whole
-    objects is well under its per-point 1 %; the per-object lines scaling missed by 1-7 %). The
-    common factor is the lines' total over the direct stage's: within 1 % of 1."""
+    the flux on the room; asserted 0.2 % per object: measured +0.018 / +0.017 / -0.014 % (floor,
+    ceiling, walls; the accuracy 0.01 run's per-point errors average out over whole objects), while
+    scaling each object by the lines' split (NEAR_FIELD = 0) gives +0.26 / -0.40 / +0.17 % here
+    (and up to 6.6 % in the issue's room). The common factor is the lines' total over the direct
+    stage's: within 1 % of 1 (measured 0.9975)."""
     sc = _black_room_spiral()
     r = solve_scene(sc, SolveSettings(accuracy=0.01))
     ref = solve_scene(sc, SolveSettings(method="focused", resolution=128))
@@ -193,7 +195,7 @@ def test_the_first_bounce_keeps_the_direct_stages_split_among_objects():
     got = np.array([r.absorbed_flux[k] for k in names])
     want = np.array([float((s.e_direct * s.areas).sum()) for s in ref.receivers])
     assert [s.name for s in ref.receivers] == list(names)
-    np.testing.assert_allclose(got / got.sum(), want / want.sum(), rtol=0.005)
+    np.testing.assert_allclose(got / got.sum(), want / want.sum(), rtol=0.002)
     f = r.decisions["balance"]["direct_flux_scaled"]["factors"]["Lamp"]
     assert len(set(f.values())) == 1 and abs(f["Floor"] - 1.0) < 0.01
     assert abs(r.balance_error) < 1e-9 * 1000.0
