@@ -22,17 +22,20 @@ result.decisions (results.py):
    when nothing can block. Progress "lamp balance".
 4. membership.py, membership_stage -> Members: an emitter without reflectance joins the exchange as
    an absorber and blocker when its bounding sphere may intercept `tolerance` of the first bounce;
-   the first bounce (direct flux per patch, unshot flux, shooting patches); an emitter that
+   the first bounce (direct flux per patch, scaled to the lamp side's flux: per object in the
+   lamp's near field, one factor elsewhere; unshot flux, shooting patches); an emitter that
    reflects takes its own light on itself from the lamp side.
 5. exchange.py, exchange_stage -> Exchange: form-factor rows of the shooting patches (item buffers,
    or exact analytic factors when nothing can block; stand-ins for absorbing lamps far from a row,
    standin.py) and Jacobi shooting, exactly energy-conserving; an emitter that reflects shoots
-   through the lamp side's lines (lamp_rows.py). Progress "form factors", "iteration N".
+   through the lamp side's lines (lamp_rows.py). With levels.LEVEL switched on (off by default),
+   it runs on coarser patches first, as far as the accuracy's share allows (levels.py). Progress
+   "form factors", "iteration N".
 6. gather.py, gather_stage -> Gather: E_indirect at receiver patches and grid points by a final
    gather sum_j B_j F(x -> j); small bright patches by focused views. Progress "final gather",
    "bright gather".
 7. balance.py, balance_stage -> Balance: emitted = sum of absorbed per object + escaped + residual
-   + balance_error (the direct stage's discretisation); light_output_ratio = escaped / bare-lamp
+   + balance_error (rounding: the first bounce carries the lamp side's flux); light_output_ratio = escaped / bare-lamp
    flux; escaped_over_emitted.
 
 settings.py validates the settings (check_settings); results.py assembles the SceneResult and its
