@@ -53,11 +53,16 @@ from .formats.lightmap import bake_lightmap
 from .formats.meshio import format_rows, atomic_write, result_csv_text
 from .formats.scenefile import read_scene_file
 from .formfactors.context import build_context
-from .solves import direct, escape as escape_mod, farfield, photometry as photometry_mod, radiosity
+from .report import datasheet as datasheet_report, luminaire_file, pictures
+from .report.tables import ugr_csv_text
+from .solves import datasheet as datasheet_mod, direct, escape as escape_mod, farfield, photometry as photometry_mod
+from .solves import radiosity
 from .solves.direct import IrradianceResult
 from .solves.escape import EscapeResult
+from .solves.glare import CATALOGUE_SPACING, UGR_ROOMS
 from .solves.photometry import DistanceResult, PhotometryResult
 from .solves.radiosity import SceneResult
+from .solves.utilisation import photometric_table, zonal_flux
 
 # a pool of 2 spawned workers costs 1.4 s more than 1 process on 8 receivers (import numpy and the
 # solver, receive the lamp; measured under a load average of 10 on this 2-core machine; about 0.5 s
@@ -88,12 +93,13 @@ def _callback(progress, stage: str):
 @dataclass(frozen=True)
 class Receivers:
     """Where the irradiance is computed: points (R, 3) m with unit normals (R, 3); for mesh patches
-    also their areas (R,) m2 (area-weighted statistics, the flux received) and UVs (R, 3, 2)
-    (lightmaps; None when the mesh has none)."""
+    also their areas (R,) m2 (area-weighted statistics, the flux received), UVs (R, 3, 2)
+    (lightmaps; None when the mesh has none) and corners (R, 3, 3) m (plan views)."""
     points_m: np.ndarray
     normals: np.ndarray
     areas_m2: np.ndarray | None = None
     uv: np.ndarray | None = None
+    corners: np.ndarray | None = None
 
     @property
     def kind(self) -> str:
@@ -112,7 +118,7 @@ def patch_receivers(*, mesh: Mesh, patch_size_m: float | None = None) -> Receive
     """A receiver mesh cut into patches no longer than patch_size_m (None: its own triangles);
     computed at the patch centroids with the patch normals (core/mesh.make_patches)."""
     p = make_patches(mesh, patch_size_m)
-    return Receivers(p.centroids, p.normals, p.areas, p.uv)
+    return Receivers(p.centroids, p.normals, p.areas, p.uv, p.corners)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -773,6 +779,77 @@ def scene_files(run: SceneSolve, *, out_dir, inputs: dict | None = None) -> dict
 
 
 # ---------------------------------------------------------------------------------------------
+# files: pictures (report/pictures.py: a plan view per receiver, per facing direction when it has
+# no single view; a value chart per grid)
+
+
+def receiver_picture_files(name: str, corners, values, *, base, unit: str,
+                           long_side_px: int = pictures.DEFAULT_LONG_SIDE_PX, info=None, **colours) -> dict:
+    """{base<suffix>.png: writer} of a receiver's plan views (pictures.receiver_pictures; colours:
+    scale, scale_type, colour_map); drawn now, so a failure comes before anything is written."""
+    drawn = pictures.receiver_pictures(name, corners, values, unit=unit, long_side_px=long_side_px, info=info,
+                                       **colours)
+    return {pictures.picture_path(base, d.suffix): pictures.picture_writer(d.picture) for d in drawn}
+
+
+def grid_picture_files(name: str, points, values, *, normals=None, base, unit: str,
+                       long_side_px: int = pictures.DEFAULT_LONG_SIDE_PX, info=None, **colours) -> dict:
+    """{base.png: writer} of a grid's value chart (none when it cannot be drawn: said to info)."""
+    pic = pictures.grid_picture(name, points, values, normals=normals, unit=unit, long_side_px=long_side_px,
+                                info=info, **colours)
+    return {} if pic is None else {pictures.picture_path(base, ""): pictures.picture_writer(pic)}
+
+
+def _scene_receiver_corners(scene: Scene) -> dict:
+    """{name: patch corners} of the scene's receivers: their rows (core/mesh.make_patches)."""
+    return {o.name: make_patches(o.mesh, o.patch_size_m).corners for o in scene.objects if o.role == "receiver"}
+
+
+def scene_picture_paths(scene: Scene, out_dir) -> list:
+    """The pictures scene_picture_files writes into out_dir, known from the geometry alone."""
+    out = Path(out_dir)
+    paths = [pictures.picture_path(out / name, part.suffix)
+             for name, c in _scene_receiver_corners(scene).items() for part in pictures.receiver_plan(name, c).parts]
+    return [str(p) for p in paths] + [pictures.picture_path(out / g.name, "") for g in scene.grids]
+
+
+def scene_picture_files(run: SceneSolve, *, scene: Scene, out_dir, long_side_px: int = pictures.DEFAULT_LONG_SIDE_PX,
+                        info=None) -> dict:
+    """The scene command's pictures: out_dir/<name>.png, a plan view per receiver (or per facing
+    direction, <name>-facing+x.png ...) and a value chart per grid, each on its own colour scale."""
+    out, unit, files = Path(out_dir), run.result.unit, {}
+    corners = _scene_receiver_corners(scene)
+    for s in run.result.receivers:
+        files.update(receiver_picture_files(s.name, corners[s.name], s.e, base=out / s.name, unit=unit,
+                                            long_side_px=long_side_px, info=info))
+    for g in run.result.grids:
+        files.update(grid_picture_files(g.name, g.points, g.e, normals=g.normals, base=out / g.name, unit=unit,
+                                        long_side_px=long_side_px, info=info))
+    return files
+
+
+def irradiance_picture_paths(receivers: Receivers, path, name: str) -> list:
+    """The files irradiance_picture_files writes for `path` (OUT.png): OUT.png, or OUT-facing+x.png
+    ... for a receiver mesh with no single view (none for a curved one)."""
+    base = Path(path).with_suffix("")
+    if receivers.corners is None:
+        return [str(path)]
+    return [pictures.picture_path(base, p.suffix) for p in pictures.receiver_plan(name, receivers.corners).parts]
+
+
+def irradiance_picture_files(run: Irradiance, *, path, name: str, long_side_px: int = pictures.DEFAULT_LONG_SIDE_PX,
+                             info=None) -> dict:
+    """The irradiance command's picture: the plan view of a receiver mesh's patches (per facing
+    direction when it has no single view) or the value chart of receiver points, titled `name`."""
+    rec, base, unit = run.receivers, Path(path).with_suffix(""), run.result.unit
+    if rec.corners is None:
+        return grid_picture_files(name, rec.points_m, run.values, normals=rec.normals, base=base, unit=unit,
+                                  long_side_px=long_side_px, info=info)
+    return receiver_picture_files(name, rec.corners, run.values, base=base, unit=unit, long_side_px=long_side_px,
+                                  info=info)
+
+
+# ---------------------------------------------------------------------------------------------
 # files: photometry
 
 
@@ -806,15 +883,25 @@ def photometry_ies_text(run: Photometry, *, keywords: dict, relative: bool = Fal
                     size_m=r.size_m, lumens_per_lamp=run.flux if relative else -1.0, input_watts=input_watts)
 
 
+def photometry_direct_ratios(run: Photometry):
+    """The ten EULUMDAT direct ratios of the table (solves/datasheet.ldt_direct_ratios, the zonal-
+    cavity method), rounded as written; None for a table in W/sr or without downward flux (the
+    file then keeps its ten 0)."""
+    if run.result.unit != "cd":
+        return None
+    return datasheet_mod.ldt_direct_ratios(datasheet_mod.table_of(run.result, run.flux))
+
+
 def photometry_ldt_text(run: Photometry, *, name: str, file_name: str) -> str:
-    """EULUMDAT text of the table (formats/ldt.py); name: the luminaire's (a file name), file_name:
-    the LDT file's own name (its first 8 characters are stored)."""
+    """EULUMDAT text of the table (formats/ldt.py) with its direct ratios (photometry_direct_
+    ratios); name: the luminaire's (a file name), file_name: the LDT file's own name (its first 8
+    characters are stored)."""
     r, src = run.result, Path(name)
     return ldt_text(r.c_angles_deg, r.gamma_angles_deg, r.intensity_cd, r.symmetry, lamp_flux_lm=run.flux,
                     lorl_pct=100.0 * run.light_output_ratio, dff_pct=100.0 * run.downward_flux_fraction,
                     size_m=r.size_m, company="hemilux (computed)", report=f"hemilux photometry of {src.name}",
                     name=src.stem, file_name=Path(file_name).name[:8], date=datetime.date.today().isoformat(),
-                    lamp_watts=run.flux_w or 0.0)
+                    lamp_watts=run.flux_w or 0.0, direct_ratios=photometry_direct_ratios(run))
 
 
 def polar_plot_writer(run: Photometry, *, title: str):
@@ -855,8 +942,10 @@ def _polar_plot(tmp, run: Photometry, title: str) -> None:
     plt.close(fig)
 
 
-def photometry_summary(run: Photometry, *, relative: bool = False, inputs: dict) -> dict:
-    """The photometry command's JSON summary."""
+def photometry_summary(run: Photometry, *, relative: bool = False, inputs: dict, datasheet=None,
+                       datasheet_note: str | None = None) -> dict:
+    """The photometry command's JSON summary; datasheet: its numbers (solves/datasheet.Datasheet,
+    as_dict) under "datasheet", else null and why in "datasheet_note"."""
     result, sres, dist = run.result, run.scene, run.distance
     doc = {"command": "photometry", "unit": result.unit, "flux_unit": run.flux_unit,
            "flux_emitted": result.flux_emitted, "flux_out": result.flux_out, "efficiency": result.efficiency,
@@ -877,20 +966,123 @@ def photometry_summary(run: Photometry, *, relative: bool = False, inputs: dict)
         doc["distance"] = {"error": dist.error, "radii_m": dist.distances_m, "max_error": dist.max_error,
                            "rms_error": dist.rms_error, "near_method": dist.near_method,
                            "near_resolution": dist.near_resolution, "seconds": dist.seconds}
+    doc["datasheet"] = None if datasheet is None else datasheet.as_dict()
+    if datasheet is None and datasheet_note:
+        doc["datasheet_note"] = datasheet_note
     doc["inputs"] = inputs
     return doc
 
 
-def photometry_files(run: Photometry, *, names: list, ies_path, ldt_path=None, png_path=None, json_path=None,
-                     relative: bool = False, inputs: dict | None = None) -> dict:
+def photometry_files(run: Photometry, *, names: list, ies_path=None, ldt_path=None, png_path=None, json_path=None,
+                     relative: bool = False, inputs: dict | None = None, datasheet=None,
+                     datasheet_note: str | None = None) -> dict:
     """The photometry command's files: IES (keywords from `names`, the sources, the emitter
-    first), EULUMDAT, the polar plot PNG and the JSON summary."""
-    files = {ies_path: text_writer_crlf(photometry_ies_text(
-        run, keywords=photometry_keywords(run, names=names), relative=relative, input_watts=run.flux_w or 0.0))}
+    first), EULUMDAT, the polar plot PNG and the JSON summary (with the datasheet's numbers when
+    one was built: photometry_datasheet)."""
+    files = {}
+    if ies_path:
+        files[ies_path] = text_writer_crlf(photometry_ies_text(
+            run, keywords=photometry_keywords(run, names=names), relative=relative, input_watts=run.flux_w or 0.0))
     if ldt_path:
         files[ldt_path] = text_writer_crlf(photometry_ldt_text(run, name=names[0], file_name=ldt_path))
     if png_path:
         files[png_path] = polar_plot_writer(run, title=Path(names[0]).name)
     if json_path:
-        files[json_path] = json_writer(photometry_summary(run, relative=relative, inputs=inputs or {}))
+        files[json_path] = json_writer(photometry_summary(run, relative=relative, inputs=inputs or {},
+                                                          datasheet=datasheet, datasheet_note=datasheet_note))
+    return files
+
+
+# ---------------------------------------------------------------------------------------------
+# the luminaire datasheet (solves/datasheet.py; report/datasheet.py draws it, report/tables.py the
+# UGR table's CSV)
+
+
+def photometry_datasheet(run: Photometry, *, emitter: Mesh | None = None, occluders=(), scene: Scene | None = None,
+                         name: str = "", spacing: float = CATALOGUE_SPACING):
+    """The datasheet of a computed table in cd (solves/datasheet.Datasheet): zonal flux, LOR, DFF,
+    luminance, direct ratios, the CIE 190 UGR table at `spacing` x H. The luminous area is the
+    emitter's projected visible area with the occluders hiding it (emitter=, occluders=), or for a
+    scene's luminaire (scene=, the scene run.scene solved) every surface that sends light out; the
+    lamp flux (the LOR's denominator) is the emitter's flux, or the scene's bare lamps' output.
+    SolverError: a table in W/sr, no downward flux, a spacing that does not divide the rooms."""
+    r = run.result
+    if r.unit != "cd":
+        raise SolverError("the datasheet needs the table in cd: give the lamp flux in lumens (--flux-lm)")
+    if run.scene is not None:
+        if scene is None:
+            raise SolverError("photometry_datasheet: a scene's table needs its scene (scene=)")
+        mesh, exitance, _ = photometry_mod.scene_emission(scene, run.scene)
+        area = datasheet_mod.mesh_luminous_area(mesh, luminous=exitance > 0, resolution=r.resolution)
+        if not run.light_output_ratio > 0:
+            raise SolverError("the scene lets no light out: no light output ratio for the datasheet")
+        lamp = r.flux_out / run.light_output_ratio  # the bare lamps' output, as the scene estimates it
+    else:
+        if emitter is None:
+            raise SolverError("photometry_datasheet: give the emitter (emitter=)")
+        area = datasheet_mod.mesh_luminous_area(emitter, occluders=tuple(occluders), resolution=r.resolution)
+        lamp = run.flux
+    return datasheet_mod.datasheet_from_photometry(r, area, lamp_flux_lm=lamp, name=name, spacing=spacing)
+
+
+def file_datasheet(path, *, spacing: float = CATALOGUE_SPACING):
+    """The datasheet of an EULUMDAT (.ldt) or IES LM-63 (.ies) file (solves/datasheet.datasheet_from_file)."""
+    return datasheet_mod.datasheet_from_file(path, spacing=spacing)
+
+
+def check_datasheet_output(pdf_path) -> list:
+    """Before anything is computed: matplotlib importable, a .pdf name; returns the datasheet's
+    files (OUT.pdf, OUT-1.png, OUT-2.png) for the output checks."""
+    datasheet_report.check_matplotlib()
+    if Path(pdf_path).suffix.lower() != ".pdf":
+        raise SolverError(f"{pdf_path}: the datasheet's file name must end in .pdf")
+    return [Path(pdf_path), *datasheet_report.png_paths(pdf_path)]
+
+
+def datasheet_files(ds, *, pdf_path=None, ugr_path=None) -> dict:
+    """{path: writer}: the datasheet (OUT.pdf and a PNG per page, OUT-1.png, OUT-2.png; needs
+    matplotlib) and the UGR table in the catalogue layout (a CSV: report/tables.ugr_csv_text)."""
+    files = {}
+    if pdf_path:
+        files.update({str(p): w for p, w in datasheet_report.datasheet_writers(ds, pdf_path).items()})
+    if ugr_path:
+        files[ugr_path] = text_writer(ugr_csv_text(ds))
+    return files
+
+
+def bytes_writer(data: bytes):
+    """A writer of `data` as it is."""
+    return lambda tmp: Path(tmp).write_bytes(data)
+
+
+def file_photometry_files(path, *, ies_path=None, ldt_path=None, json_path=None, datasheet=None,
+                          datasheet_note: str | None = None, inputs: dict | None = None) -> dict:
+    """The photometry command's files for a photometric file a designer has (--from): the other
+    format (report/luminaire_file.py: EULUMDAT -> IES, IES -> EULUMDAT), the EULUMDAT file with
+    its ten direct ratios filled in (an .ldt source: its own bytes otherwise), the JSON (the
+    source, its table's symmetry and flux, the datasheet's numbers)."""
+    lf = luminaire_file.read_luminaire(path)
+    table = photometric_table(lf.c_deg, lf.gamma_deg, lf.intensity_cd, lf.lamp_flux_lm, Path(path).name)
+    zones = zonal_flux(table)
+    ratios = datasheet_mod.ldt_direct_ratios(table)
+    files = {}
+    if ies_path:
+        if lf.kind == "ies":
+            raise SolverError(f"--ies {ies_path}: {Path(path).name} is an IES file already (nothing to convert)")
+        files[ies_path] = text_writer_crlf(luminaire_file.ies_text_of(lf))
+    if ldt_path:
+        files[ldt_path] = bytes_writer(luminaire_file.ldt_with_direct_ratios(path, ratios)) if lf.kind == "ldt" \
+            else text_writer_crlf(luminaire_file.ldt_text_of(lf, direct_ratios=ratios, lor_pct=100.0 * zones.lor,
+                                                              dff_pct=100.0 * zones.dff, file_name=ldt_path))
+    if json_path:
+        doc = {"command": "photometry", "source": str(path), "format": "EULUMDAT" if lf.kind == "ldt" else "IES LM-63",
+               "unit": "cd", "lamp_flux_lm": lf.lamp_flux_lm, "luminaire_flux_lm": float(zones.luminaire_lm),
+               "symmetry": lf.symmetry, "c_planes": len(lf.c_deg), "gamma_angles": len(lf.gamma_deg),
+               "direct_ratios": None if ratios is None else list(ratios),
+               "decisions": dict(luminaire_file.even_table(lf).decisions), "convention": TYPE_C,
+               "datasheet": None if datasheet is None else datasheet.as_dict()}
+        if datasheet is None and datasheet_note:
+            doc["datasheet_note"] = datasheet_note
+        doc["inputs"] = inputs or {}
+        files[json_path] = json_writer(doc)
     return files

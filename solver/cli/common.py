@@ -16,6 +16,8 @@ from pathlib import Path
 from ..core.constants import TOLERANCE_RANGE
 from ..core.errors import SolverError
 from ..formats.meshio import UNITS, read_mesh_report
+from ..formats.planview import MAX_LONG_SIDE, MIN_LONG_SIDE
+from ..report.pictures import DEFAULT_LONG_SIDE_PX
 from ..core.mesh import Mesh, orientation
 from ..solves.direct import RESOLUTION_RANGE
 
@@ -98,6 +100,23 @@ def exr_size(text: str) -> tuple[int, int]:
     if not (1 <= w <= MAX_EXR_SIDE and 1 <= h <= MAX_EXR_SIDE):
         raise argparse.ArgumentTypeError(f"width and height must be in 1..{MAX_EXR_SIDE}, got {w}x{h}")
     return w, h
+
+
+def picture_size_arg(text: str) -> int:
+    """--png-size: the pictures' long side in pixels (formats/planview.py's range)."""
+    lo, hi = MIN_LONG_SIDE, MAX_LONG_SIDE
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"the long side must be {lo}..{hi} pixels, got {value}")
+    return value
+
+
+def add_picture_size(p):
+    p.add_argument("--png-size", type=picture_size_arg, default=DEFAULT_LONG_SIDE_PX, metavar="PX",
+                   help=f"the pictures' long side in pixels (default {DEFAULT_LONG_SIDE_PX}; printed 190 mm long)")
 
 
 def tolerance_arg(text: str) -> float:

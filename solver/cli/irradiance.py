@@ -8,7 +8,9 @@ flux_received (sum of E * patch area, lm or W, for meshes; null for points, whic
 receivers, emitter_area (m2), emitter_triangles, method, resolution, seconds (wall clock of the
 computation), decisions (what "auto" chose and why; integer counts summed over worker blocks;
 far_field and far_field_receivers: whether the lamp's own intensity table served the far receivers,
-solves/farfield.py) and the inputs. --exr bakes E into the receiver mesh's UV space. --workers N splits the receivers into
+solves/farfield.py) and the inputs. --exr bakes E into the receiver mesh's UV space. --png OUT.png
+draws the plan view of a receiver mesh (OUT-facing+x.png ... per facing direction when it has no
+single view) or the value chart of receiver points (report/pictures.py), --png-size PX long. --workers N splits the receivers into
 N contiguous blocks computed in a "spawn" process pool (api.irradiance_steps), identical to --workers 1.
 """
 from __future__ import annotations
@@ -21,8 +23,8 @@ from ..formats.exr import available_backends
 from ..formats.meshio import read_points_csv
 from ..solves.direct import METHODS
 from ..solves.farfield import user_cache_dir
-from .common import (Console, StageProgress, add_common, add_tolerance, check_outputs, exr_size, load_emitter,
-                     load_mesh, nonneg_int, positive_float, workers_arg)
+from .common import (Console, StageProgress, add_common, add_picture_size, add_tolerance, check_outputs, exr_size,
+                     load_emitter, load_mesh, nonneg_int, positive_float, workers_arg)
 
 NAME = "irradiance"
 
@@ -53,6 +55,10 @@ def add_parser(sub):
     irr.add_argument("--exr-size", type=exr_size, metavar="WxH", help="lightmap size, e.g. 1024x512")
     irr.add_argument("--exr-dilate", type=nonneg_int, default=2, metavar="N",
                      help="texels of edge padding around UV charts (default 2)")
+    irr.add_argument("--png", metavar="OUT.png",
+                     help="a plan view of the receiver mesh (OUT-facing+x.png ... per facing direction when it "
+                          "has no single view), or a value chart of the points")
+    add_picture_size(irr)
     far = irr.add_mutually_exclusive_group()
     far.add_argument("--far-field", type=positive_float, metavar="ERROR",
                      help="look up every receiver beyond the lamp's photometric distance for this relative "
@@ -95,6 +101,8 @@ def _check(args) -> str:
             raise SolverError(f"--exr {args.exr}: the lightmap file name must end in .exr")
         if not available_backends():
             raise SolverError("--exr: no EXR writer: install the OpenEXR module (pip install openexr)")
+    if args.png is not None and Path(args.png).suffix.lower() != ".png":
+        raise SolverError(f"--png {args.png}: the file name must end in .png")
     if args.far_field is not None and (args.exitance_w_m2 is not None or args.emitter_patch_size is not None):
         raise SolverError("--far-field needs --flux-lm or --flux-w and no --emitter-patch-size")
     return rec_suffix
@@ -113,6 +121,11 @@ def _receivers(args, rec_suffix, console) -> api.Receivers:
     return api.patch_receivers(mesh=rmesh, patch_size_m=args.patch_size)
 
 
+def _picture_name(args) -> str:
+    """The pictures' title: the receivers' file name without its suffix."""
+    return Path(args.receivers).stem
+
+
 def _inputs(args) -> dict:
     return {"emitter": str(args.emitter), "receivers": str(args.receivers),
             "occluders": [str(p) for p in args.occluder], "unit": args.unit,
@@ -129,6 +142,10 @@ def run(args, console: Console) -> int:
     emitter = load_emitter(args.emitter, args.unit, args.flip_normals, console)
     occluders = tuple(load_mesh(p, args.unit, "occluder", console) for p in args.occluder)
     receivers = _receivers(args, rec_suffix, console)
+    if args.png:
+        pngs = api.irradiance_picture_paths(receivers, args.png, _picture_name(args))
+        check_outputs({"--out": args.out, "--json": args.json, "--exr": args.exr,
+                       **{f"--png {p}": p for p in pngs}}, inputs)
     off = _far_field_off(args)
     far_field = args.far_field if args.far_field is not None else "off" if off else "auto"
     progress = StageProgress(args.quiet, console=console)
@@ -146,8 +163,12 @@ def run(args, console: Console) -> int:
     console.info(f"method: {result.method}"
                  + (f", resolution {result.resolution}" if result.resolution else "")
                  + (f" ({api.decisions_text(result.decisions)})" if result.decisions else ""))
-    api.write_files(api.irradiance_files(run_, csv_path=args.out, json_path=args.json, exr_path=args.exr,
-                                         exr_size=args.exr_size, exr_dilate=args.exr_dilate, inputs=_inputs(args)))
+    files = api.irradiance_files(run_, csv_path=args.out, json_path=args.json, exr_path=args.exr,
+                                 exr_size=args.exr_size, exr_dilate=args.exr_dilate, inputs=_inputs(args))
+    if args.png:
+        files.update(api.irradiance_picture_files(run_, path=args.png, name=_picture_name(args),
+                                                  long_side_px=args.png_size, info=console.info))
+    api.write_files(files)
     if not args.json:
         _print_summary(args, run_)
     return 0

@@ -3,7 +3,10 @@ scene with interreflections (solves/radiosity.py; the file format is formats/sce
 
 Writes DIR/<name>.csv for every receiver (one row per patch centroid) and grid (one row per
 point), header x,y,z,nx,ny,nz,E,E_direct,E_indirect (metres; lux when the emitters are given in
-lm, else W/m2), and DIR/summary.json: unit, flux_unit, emitted_flux, absorbed_flux (object ->
+lm, else W/m2), DIR/<name>.png (unless --no-png, --png-size PX on the long side): a plan view per
+receiver, in plan or in its own plane (one per facing direction, <name>-facing+x.png ..., for a
+receiver with no single view such as a ring of walls; none for a curved one) and a value chart
+per grid (report/pictures.py), and DIR/summary.json: unit, flux_unit, emitted_flux, absorbed_flux (object ->
 flux), escaped_flux, residual_flux, balance_error, balance_standard_error, iterations, converged,
 light_output_ratio, escaped_over_emitted, seconds, decisions, receivers and grids (each name,
 min, mean, max, u0, ud; receivers also area and flux_received), patches, error_estimate (rms,
@@ -22,7 +25,7 @@ from pathlib import Path
 from .. import api
 from ..accuracy.resolution import DEFAULT_TOLERANCE
 from ..core.errors import SolverError
-from .common import Console, check_outputs, tolerance_arg, workers_arg
+from .common import Console, add_picture_size, check_outputs, tolerance_arg, workers_arg
 
 NAME = "scene"
 
@@ -38,6 +41,8 @@ def add_parser(sub):
                    help=f"target relative RMS error of the direct light (default: the scene file's [solve] "
                         f"accuracy, else {DEFAULT_TOLERANCE:g}); auto picks each lamp's resolution to meet it. "
                         "Not the file's [solve] tolerance (the radiosity stopping rule)")
+    add_picture_size(p)
+    p.add_argument("--no-png", action="store_true", help="no plan views or value charts")
     p.add_argument("--quiet", action="store_true", help="no progress or information on stderr")
 
 
@@ -59,11 +64,16 @@ def run(args, console: Console) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {out}: is a file, not a folder")
-    check_outputs({f"output {k}": k for k in api.scene_output_paths(sf.scene, out)}, sf.inputs)
+    paths = api.scene_output_paths(sf.scene, out) + ([] if args.no_png else api.scene_picture_paths(sf.scene, out))
+    check_outputs({f"output {k}": k for k in paths}, sf.inputs)
     console.info(f"scene {scene_path}: {len(sf.scene.objects)} objects, {len(sf.scene.grids)} grids, "
                  f"{args.workers} worker(s)")
     run_ = api.scene(scene=sf.scene, settings=sf.settings, workers=args.workers, progress=_Progress(args.quiet))
-    api.write_files(api.scene_files(run_, out_dir=out, inputs=sf.info))
+    files = api.scene_files(run_, out_dir=out, inputs=sf.info)
+    if not args.no_png:
+        files.update(api.scene_picture_files(run_, scene=sf.scene, out_dir=out, long_side_px=args.png_size,
+                                             info=console.info))
+    api.write_files(files)
     result = run_.result
     if not console.quiet:
         u = result.unit
