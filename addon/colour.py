@@ -1,33 +1,28 @@
-"""False colour: scales, colour maps, legends and the PNG preview. numpy and zlib only, no bpy.
+"""False colour: scales, colour maps, legends and the UV lightmap preview. numpy only, no bpy.
 
-Colour maps are tables of sRGB control points, interpolated linearly. Blender's colour attributes
-hold linear colour, so `to_linear` converts before they are written; the PNG holds sRGB as it is.
+Colour maps are tables of sRGB control points (solver/formats/planview.py's, one copy),
+interpolated linearly. Blender's colour attributes hold linear colour, so `to_linear` converts
+before they are written; the PNG holds sRGB as it is. The plan views and value charts written next
+to the .blend are planview's (addon/results.py); preview_image is the UV lightmap preview of a
+curved receiver, which has no plan view.
 """
 from __future__ import annotations
-
-import zlib
 
 import numpy as np
 
 from ..solver import SolverError
+from ..solver.formats import planview
+from ..solver.formats.png import png_bytes
 
-# name: (label, description, sRGB control points from low to high)
-COLOUR_MAPS = {
-    "RAINBOW": ("Rainbow", "Blue, cyan, green, yellow, red: the classic illuminance false colour",
-                [(0.0, 0.0, 0.55), (0.0, 0.3, 1.0), (0.0, 0.85, 1.0), (0.1, 0.8, 0.1),
-                 (1.0, 0.95, 0.0), (1.0, 0.5, 0.0), (0.8, 0.0, 0.0)]),
-    "VIRIDIS": ("Viridis", "Perceptually uniform, readable in grey and by colour-blind viewers",
-                [(0.267, 0.005, 0.329), (0.283, 0.141, 0.458), (0.254, 0.265, 0.53),
-                 (0.207, 0.372, 0.553), (0.164, 0.471, 0.558), (0.128, 0.567, 0.551),
-                 (0.135, 0.659, 0.518), (0.267, 0.749, 0.441), (0.478, 0.821, 0.318),
-                 (0.741, 0.873, 0.15), (0.993, 0.906, 0.144)]),
-    "INFERNO": ("Inferno", "Perceptually uniform, black through red to yellow",
-                [(0.001, 0.0, 0.014), (0.087, 0.045, 0.225), (0.258, 0.039, 0.406),
-                 (0.416, 0.09, 0.433), (0.578, 0.148, 0.404), (0.736, 0.216, 0.33),
-                 (0.865, 0.317, 0.226), (0.955, 0.469, 0.1), (0.988, 0.645, 0.04),
-                 (0.964, 0.844, 0.273), (0.988, 0.998, 0.645)]),
-    "GREY": ("Grey", "Black to white", [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)]),
+# name: (label, description, sRGB control points from low to high); the control points are the
+# plan views' (solver/formats/planview.py), so that the pictures match the viewport
+_TEXT = {
+    "RAINBOW": ("Rainbow", "Blue, cyan, green, yellow, red: the classic illuminance false colour"),
+    "VIRIDIS": ("Viridis", "Perceptually uniform, readable in grey and by colour-blind viewers"),
+    "INFERNO": ("Inferno", "Perceptually uniform, black through red to yellow"),
+    "GREY": ("Grey", "Black to white"),
 }
+COLOUR_MAPS = {name: (*_TEXT[name], points) for name, points in planview.COLOUR_MAPS.items()}
 NO_DATA_SRGB = (0.25, 0.25, 0.25)  # lightmap texels that no patch covers
 LOG_DECADES = 3.0                  # an automatic log scale spans at most 3 decades below the maximum
 
@@ -119,20 +114,10 @@ def format_value(v: float) -> str:
 # --- PNG preview ------------------------------------------------------------------------------
 
 def write_png(path, rgb) -> None:
-    """Write an (H, W, 3) uint8 array as an 8-bit RGB PNG (zlib, no filtering)."""
-    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
-    h, w, _ = rgb.shape
-    raw = np.zeros((h, 1 + 3 * w), dtype=np.uint8)  # filter byte 0 on each row
-    raw[:, 1:] = rgb.reshape(h, 3 * w)
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        body = kind + data
-        return len(data).to_bytes(4, "big") + body + zlib.crc32(body).to_bytes(4, "big")
-
-    ihdr = w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes([8, 2, 0, 0, 0])
+    """Write an (H, W, 3) uint8 array as an 8-bit RGB PNG (solver/formats/png.py: deterministic,
+    the same bytes on every Blender version)."""
     with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr)
-                + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
+        f.write(png_bytes(np.ascontiguousarray(rgb, dtype=np.uint8)))
 
 
 # 5x7 glyphs for the legend's labels, one string of 7 rows of 5 columns per character.
@@ -193,79 +178,4 @@ def preview_image(lightmap, lo: float, hi: float, kind: str, cmap: str, unit: st
         y = top + round(k * (bottom - top - 1) / (len(labels) - 1))
         canvas[y, x0 + bar_w:x0 + bar_w + gap // 2] = 0  # tick mark
         stamp(text, x0 + bar_w + gap, y - 7 * s // 2)
-    return canvas
-
-
-# --- plan views with isolux lines ------------------------------------------------------------
-
-def plan_axes(normals, areas):
-    """(u, v, n) for a view of a (near) planar receiver from its front: n the area-weighted mean
-    normal, v 'up' (world +Z projected into the plane; world +Y for a horizontal surface), u = v x n
-    to the right. None when the receiver is not planar (normals spread by more than ~8 degrees)."""
-    n = (np.asarray(normals) * np.asarray(areas)[:, None]).sum(0)
-    ln = np.linalg.norm(n)
-    if ln == 0 or (np.asarray(normals) @ (n / ln)).min() < 0.99:
-        return None
-    n = n / ln
-    up = np.array([0.0, 1.0, 0.0]) if abs(n[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
-    v = up - (up @ n) * n
-    v /= np.linalg.norm(v)
-    return np.cross(v, n), v, n
-
-
-def plan_uv(corners, axes, max_px: int):
-    """Patch corners (P, 3, 3) projected on the plan axes as 0..1 image coordinates, and the image
-    (width, height) with the receiver's own aspect ratio, the longer side max_px."""
-    u, v, _ = axes
-    x, y = corners @ u, corners @ v
-    ex, ey = float(np.ptp(x)) or 1.0, float(np.ptp(y)) or 1.0
-    uv = np.stack([(x - x.min()) / ex, (y - y.min()) / ey], -1)
-    if ex >= ey:
-        w, h = max_px, max(8, round(max_px * ey / ex))
-    else:
-        w, h = max(8, round(max_px * ex / ey)), max_px
-    return uv, w, h
-
-
-def _box_blur(img, covered, r: int):
-    """Mean over a (2r+1)^2 window of the covered texels (separable, summed-area)."""
-    def blur1(a, axis):
-        c = np.cumsum(np.pad(a, [(r + 1, r) if k == axis else (0, 0) for k in range(2)]), axis=axis)
-        hi = np.take(c, np.arange(2 * r + 1, c.shape[axis]), axis=axis)
-        lo = np.take(c, np.arange(0, c.shape[axis] - 2 * r - 1), axis=axis)
-        return hi - lo
-    num = np.where(covered, img, 0.0)
-    wgt = covered.astype(np.float64)
-    for axis in (0, 1):
-        num, wgt = blur1(num, axis), blur1(wgt, axis)
-    return np.divide(num, wgt, out=np.zeros_like(num), where=wgt > 0)
-
-
-def isolux_image(values_img, covered, lo, hi, kind, cmap, unit, levels, smooth_px: int = 1) -> np.ndarray:
-    """The preview (preview_image) with isolux lines at `levels`, each labelled with its value:
-    a line where the smoothed field crosses a level between neighbouring covered texels."""
-    shown = np.where(covered, values_img, np.nan)
-    canvas = preview_image(shown, lo, hi, kind, cmap, unit)
-    h, w = values_img.shape
-    f = _box_blur(np.asarray(values_img, np.float64), covered, max(1, smooth_px))
-    s = max(1, min(h, w) // 256 + 1) if max(h, w) >= 256 else 1
-    for i, level in enumerate(levels):
-        above = f >= level
-        line = np.zeros((h, w), bool)
-        line[:, :-1] |= (above[:, :-1] != above[:, 1:]) & covered[:, :-1] & covered[:, 1:]
-        line[:-1, :] |= (above[:-1, :] != above[1:, :]) & covered[:-1, :] & covered[1:, :]
-        if not line.any():
-            continue
-        canvas[:h, :w][line] = 0
-        rows, cols = np.nonzero(line)
-        # the label where the line comes nearest to a point moving along the diagonal with the
-        # level, so that the labels of concentric lines do not stack on one row
-        t = (i + 1) / (len(levels) + 1)
-        k = int(np.argmin((rows - t * h) ** 2 + (cols - t * w) ** 2))
-        bm = _text(format_value(level), s)
-        y = int(np.clip(rows[k] - bm.shape[0] // 2, 0, h - bm.shape[0])) if h >= bm.shape[0] else 0
-        x = int(np.clip(cols[k] + 2, 0, max(w - bm.shape[1], 0)))
-        region = canvas[y:y + bm.shape[0], x:min(x + bm.shape[1], w)]
-        box = bm[:region.shape[0], :region.shape[1]]
-        region[...] = np.where(box[..., None], 0, 255).astype(np.uint8)
     return canvas

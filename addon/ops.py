@@ -17,6 +17,7 @@ stays responsive; `execute()` (scripts, the command line, background mode) runs 
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import tempfile
 import time
@@ -32,6 +33,7 @@ from ..solver.formats.lightmap import bake_lightmap, coverage
 from ..solver.core.mesh import Mesh
 from ..solver.core.stats import summary
 from . import results, scene_io
+from ..solver.solves.glare import CATALOGUE_SPACING
 from .colour import scale_range
 
 TICK_S = 0.03          # seconds of solver work per timer tick (at least one chunk)
@@ -69,6 +71,7 @@ class Inputs:
     out_dir: str | None            # None: write no files
     lightmap_size: int
     warnings: list = field(default_factory=list)
+    picture_size: int = 1200       # the long side of the plan views and value charts, pixels
 
     # the first (in a direct solve: the only) emitter, as the files and summaries name it
     @property
@@ -206,7 +209,7 @@ def gather(context) -> Inputs:
         colour={k: getattr(s, k) for k in ("scale_mode", "scale_min", "scale_max", "scale_type",
                                            "colour_map")},
         out_dir=output_dir(scene) if s.write_files else None,
-        lightmap_size=s.lightmap_size, warnings=warnings)
+        lightmap_size=s.lightmap_size, warnings=warnings, picture_size=s.picture_size)
 
 
 def solver_scene(inp: Inputs):
@@ -581,12 +584,51 @@ def photometry_emitter(context):
     return emitters[0]
 
 
-def export_photometry(context) -> tuple:
+_MATPLOTLIB = []  # [importable?], found once per session
+
+
+def datasheet_available() -> bool:
+    """matplotlib can be imported (the datasheet's pages need it; Blender does not bundle it)."""
+    if not _MATPLOTLIB:
+        _MATPLOTLIB.append(importlib.util.find_spec("matplotlib") is not None)
+    return _MATPLOTLIB[0]
+
+
+DATASHEET_HOWTO = ("The datasheet PDF needs matplotlib, which Blender does not bundle: install it into "
+                   "Blender's own Python (python -m pip install matplotlib, run with Blender's python "
+                   "binary) and restart Blender. The UGR table (CSV) and the JSON are written without it")
+
+
+def photometry_paths(base: str, datasheet: bool) -> dict:
+    """The files Export Photometry writes next to each other: <lamp>.ies, .ldt, .json, the polar
+    plot .png (with matplotlib), the UGR table <lamp>_ugr.csv and the datasheet
+    <lamp>_datasheet.pdf with a PNG per page (asked for, with matplotlib)."""
+    mpl = datasheet_available()
+    return {"ies_path": base + ".ies", "ldt_path": base + ".ldt", "json_path": base + ".json",
+            "png_path": base + ".png" if mpl else None, "ugr_path": base + "_ugr.csv",
+            "pdf_path": base + "_datasheet.pdf" if datasheet else None}
+
+
+def _lamp_datasheet(run, meshes, name, asked: bool, warnings):
+    """The datasheet of the table (solver.api.photometry_datasheet), or None with a warning when
+    it cannot be made and was not asked for (a table in W/sr, an uplight)."""
+    try:
+        return api.photometry_datasheet(run, emitter=meshes[0], name=name), None
+    except solver.SolverError as ex:
+        if asked:
+            raise
+        warnings.append(f"no datasheet or UGR table: {ex}")
+        return None, f"not computed: {ex}"
+
+
+def export_photometry(context, datasheet: bool = False) -> tuple:
     """The emitter's photometry (solver.api.photometry: the photometry command's table, without the
     photometric distance) with the occluders around it, world coordinates in metres (Type C in world
-    axes: gamma 0 = -Z, C0 = +X, C90 = +Y), written as the command writes it: <lamp>.ies, .ldt,
-    .json and the polar plot .png (where matplotlib is installed) into the output folder. Stores the
-    figures in the scene; returns (Photometry, files written, warnings)."""
+    axes: gamma 0 = -Z, C0 = +X, C90 = +Y), written as the command writes it (photometry_paths) into
+    the output folder: IES, LDT (its direct ratios computed), JSON (with the datasheet's numbers),
+    the UGR table CSV, the polar plot and, with datasheet=True, the datasheet PDF and PNGs (both
+    need matplotlib). Stores the figures in the scene; returns (Photometry, files written,
+    warnings)."""
     scene = context.scene
     s = scene.hemilux
     warnings = []
@@ -595,6 +637,16 @@ def export_photometry(context) -> tuple:
     hx = lamp.hemilux
     if hx.flux <= 0:
         raise solver.SolverError(f"{lamp.name}: the lamp's flux must be positive")
+    if datasheet and hx.flux_unit != "LM":
+        raise solver.SolverError(f"{lamp.name}: the datasheet needs the lamp's flux in lumens")
+    stems = _file_stems([ob.name for ob in (lamp, *occluders)])
+    paths = photometry_paths(os.path.join(output_dir(scene), stems[0]), datasheet)
+    if datasheet:  # before anything is computed: a message, never a traceback
+        if not datasheet_available():
+            raise solver.SolverError(DATASHEET_HOWTO)
+        api.check_datasheet_output(paths["pdf_path"])
+    if paths["png_path"] is None:
+        warnings.append("no polar plot PNG: the matplotlib package is not installed in Blender's Python")
     depsgraph = context.evaluated_depsgraph_get()
     m = scene_io.metres_per_unit(scene)
     meshes = [scene_io.solid(ob, depsgraph, m, warnings) for ob in (lamp, *occluders)]
@@ -605,40 +657,51 @@ def export_photometry(context) -> tuple:
     table = dict(c_step_deg=float(s.photometry_c_step), gamma_step_deg=float(s.photometry_gamma_step),
                  resolution=s.photometry_resolution or None, tolerance=float(s.tolerance))
     run = api.photometry(emitter=meshes[0], occluders=meshes[1:], **flux, **table, distance=False)
-    stems = _file_stems([ob.name for ob in (lamp, *occluders)])
-    base = os.path.join(output_dir(scene), stems[0])
-    paths = {"ies_path": base + ".ies", "ldt_path": base + ".ldt", "png_path": None, "json_path": base + ".json"}
-    try:
-        import matplotlib  # noqa: F401  (the polar plot; not bundled with Blender)
-        paths["png_path"] = base + ".png"
-    except ImportError:
-        warnings.append("no polar plot PNG: the matplotlib package is not installed in Blender's Python")
+    ds, note = _lamp_datasheet(run, meshes, stems[0], datasheet, warnings)
     inputs = {"scene": None, "emitter": lamp.name, "occluders": [ob.name for ob in occluders], "unit": "m",
               "flux_lm": flux.get("flux_lm"), "flux_w": flux.get("flux_w"), "flip_normals": False,
               "requested_symmetry": "auto", "requested_method": "auto",
-              "requested_resolution": table["resolution"], "tolerance": table["tolerance"]}
-    api.write_files(api.photometry_files(run, names=stems, **paths, inputs=inputs))
-    r, p = run.result, s.photometry
+              "requested_resolution": table["resolution"], "tolerance": table["tolerance"],
+              "ugr_spacing": CATALOGUE_SPACING}
+    files = api.photometry_files(run, names=stems, ies_path=paths["ies_path"], ldt_path=paths["ldt_path"],
+                                 png_path=paths["png_path"], json_path=paths["json_path"], inputs=inputs,
+                                 datasheet=ds, datasheet_note=note)
+    if ds is not None:
+        files.update(api.datasheet_files(ds, pdf_path=paths["pdf_path"], ugr_path=paths["ugr_path"]))
+    api.write_files(files)
+    _store_photometry(s.photometry, lamp, run, ds, list(files))
+    return run, list(files), warnings
+
+
+def _store_photometry(p, lamp, run, ds, files) -> None:
+    r = run.result
     p.valid, p.emitter = True, lamp.name
     p.efficiency, p.max_intensity = float(r.efficiency), float(r.max_intensity_cd)
-    p.intensity_unit = "cd" if hx.flux_unit == "LM" else "W/sr"
+    p.intensity_unit = "cd" if run.flux_unit == "lm" else "W/sr"
     p.beam_angle = -1.0 if r.beam_angle_deg is None else float(r.beam_angle_deg)
-    files = [f for f in (paths["ies_path"], paths["ldt_path"], paths["png_path"], paths["json_path"]) if f]
-    p.files = ";".join(files)
-    return run, files, warnings
+    row = None if ds is None else ds.ugr[[tuple(x) for x in ds.ugr_rooms].index((4.0, 8.0))]
+    p.ugr_crosswise = -1.0 if row is None or row[0] is None else float(row[0])
+    p.ugr_endwise = -1.0 if row is None or row[5] is None else float(row[5])
+    p.files = ";".join(str(f) for f in files)
 
 
 class HEMILUX_OT_export_photometry(_WhenIdle, bpy.types.Operator):
     """Write the emitter's intensity distribution (with the occluders around it) as IES, LDT, a
-    polar plot PNG and JSON into the output folder (Type C in world axes: gamma 0 = -Z, C0 = +X)"""
+    polar plot PNG, JSON and its UGR table into the output folder (Type C in world axes: gamma 0 =
+    -Z, C0 = +X); with Datasheet, also the luminaire datasheet (PDF and PNG, needs matplotlib)"""
 
     bl_idname = "hemilux.export_photometry"
     bl_label = "Export Photometry"
     bl_options = {"REGISTER", "UNDO"}
 
+    datasheet: bpy.props.BoolProperty(
+        name="Datasheet", default=False,
+        description="Also write the luminaire datasheet (<lamp>_datasheet.pdf and a PNG per page: polar and "
+                    "Cartesian curves, zonal flux, luminance, utilisation factors, UGR table); needs matplotlib")
+
     def execute(self, context):
         try:
-            run, files, warnings = export_photometry(context)
+            run, files, warnings = export_photometry(context, datasheet=self.datasheet)
         except Exception as ex:  # noqa: BLE001
             _report_error(self, ex)
             return {"CANCELLED"}

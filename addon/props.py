@@ -101,6 +101,8 @@ class HemiluxPhotometry(bpy.types.PropertyGroup):
     max_intensity: FloatProperty(description="cd (W/sr with a flux in watts)")
     intensity_unit: StringProperty()
     beam_angle: FloatProperty(default=-1.0, description="Degrees, C0-C180 plane; -1: undefined")
+    ugr_crosswise: FloatProperty(default=-1.0, description="UGR, room 4H x 8H, 70/50/20, crosswise; -1: none")
+    ugr_endwise: FloatProperty(default=-1.0, description="UGR, room 4H x 8H, 70/50/20, endwise; -1: none")
     files: StringProperty(description="Files written, separated by ';'")
 
 
@@ -168,6 +170,9 @@ class HemiluxSceneProps(bpy.types.PropertyGroup):
                     "the file is unsaved)")
     lightmap_size: IntProperty(name="Lightmap size", default=256, min=16, max=8192,
                                description="Width and height of the EXR lightmaps, in pixels")
+    picture_size: IntProperty(name="Picture size", default=1200, min=300, max=10000,
+                              description="Long side of the plan views and value charts (PNG), in pixels; "
+                                          "they print 190 mm long")
     interreflections: BoolProperty(
         name="Interreflections", default=False,
         description="Light reflected between the surfaces (radiosity, reflectances from the "

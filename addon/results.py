@@ -30,8 +30,7 @@ from mathutils import Matrix
 from .. import solver
 from ..solver import api
 from ..solver.formats.exr import write_exr
-from ..solver.formats.lightmap import bake_lightmap, coverage
-from ..solver.formats.meshio import atomic_write, write_result_csv, write_text_atomic
+from ..solver.formats.meshio import result_csv_text
 from . import colour, scene_io
 from .props import ATTRIBUTE, PART_ATTRIBUTES, UNIT_TEXT
 
@@ -55,58 +54,56 @@ def exr_header(inp, out, k: int) -> dict:
     return head
 
 
+def _picture_options(inp, out) -> dict:
+    """The plan views' colours: the panel's scale type and map, and its scale only when it is
+    fixed (an automatic scale is each picture's own range)."""
+    c = inp.colour
+    fixed = tuple(out.scale) if c["scale_mode"] == "FIXED" else None
+    return {"scale": fixed, "scale_type": c["scale_type"], "colour_map": c["colour_map"],
+            "long_side_px": inp.picture_size}
+
+
+def receiver_picture_files(inp, out, rec, ro, base) -> dict:
+    """{path: writer} of a receiver's pictures: its plan views (solver/report/pictures.py: one, or
+    one per facing direction); for a curved receiver, which has none, its UV lightmap preview."""
+    files = api.receiver_picture_files(rec.name, rec.patches.corners, ro.values, base=base, unit=UNIT_TEXT[inp.unit],
+                                       info=inp.warnings.append, **_picture_options(inp, out))
+    if files or ro.lightmap is None:
+        return files
+    kind, cmap = inp.colour["scale_type"], inp.colour["colour_map"]
+    rgb = colour.preview_image(np.where(ro.covered, ro.lightmap, np.nan), *out.scale, kind, cmap, UNIT_TEXT[inp.unit])
+    return {base + ".png": lambda tmp, rgb=rgb: colour.write_png(tmp, rgb)}
+
+
 def write_files(inp, out) -> list:
-    """Write the CSV, EXR and PNG of every receiver and the JSON summary; returns the paths
-    written per receiver. Each file is written atomically (complete or not at all)."""
+    """Write the CSV, EXR and pictures of every receiver and grid and the JSON summary, all or
+    none (solver.api.write_files); returns the paths written per receiver and grid."""
     if inp.out_dir is None:
         return [[] for _ in inp.receivers + inp.grids]
-    try:
-        os.makedirs(inp.out_dir, exist_ok=True)
-    except OSError as ex:
-        raise solver.SolverError(f"cannot create the output folder {inp.out_dir}: {ex.strerror}") from None
-    lo, hi = out.scale
-    unit = UNIT_TEXT[inp.unit]
-    written = []
+    files, written = {}, []
     for k, (rec, ro) in enumerate(zip(inp.receivers, out.receivers)):
         base = os.path.join(inp.out_dir, rec.file_stem)
-        files = [base + ".csv"]
         if out.scene is not None:  # with E_direct and E_indirect, as the scene command writes
-            write_text_atomic(files[0], api.surface_csv_text(out.scene.receivers[k]))
+            mine = {base + ".csv": api.text_writer(api.surface_csv_text(out.scene.receivers[k]))}
         else:
-            write_result_csv(files[0], rec.patches.centroids, rec.patches.normals, ro.values)
+            mine = {base + ".csv": api.text_writer(result_csv_text(rec.patches.centroids, rec.patches.normals,
+                                                                   ro.values))}
         if ro.lightmap is not None:
-            files.append(base + ".exr")
-            write_exr(files[-1], ro.lightmap, exr_header(inp, out, k))
-        rgb = preview(rec.patches, ro, lo, hi, inp.colour, unit, inp.lightmap_size)
-        if rgb is not None:
-            files.append(base + ".png")
-            with atomic_write(files[-1]) as tmp:
-                colour.write_png(tmp, rgb)
-        written.append(files)
-    for k, g in enumerate(inp.grids):
-        path = os.path.join(inp.out_dir, g.file_stem + ".csv")
-        write_text_atomic(path, api.surface_csv_text(out.scene.grids[k]))
-        written.append([path])
-    write_text_atomic(os.path.join(inp.out_dir, SUMMARY_FILE), json.dumps(summary_dict(inp, out), indent=2))
+            mine[base + ".exr"] = lambda tmp, k=k, lm=ro.lightmap: write_exr(tmp, lm, exr_header(inp, out, k))
+        mine.update(receiver_picture_files(inp, out, rec, ro, base))
+        files.update(mine)
+        written.append(list(mine))
+    for k, (g, go) in enumerate(zip(inp.grids, out.grids)):
+        base = os.path.join(inp.out_dir, g.file_stem)
+        mine = {base + ".csv": api.text_writer(api.surface_csv_text(out.scene.grids[k]))}
+        mine.update(api.grid_picture_files(g.name, g.points, go.values, normals=g.normals, base=base,
+                                           unit=UNIT_TEXT[inp.unit], info=inp.warnings.append,
+                                           **_picture_options(inp, out)))
+        files.update(mine)
+        written.append(list(mine))
+    files[os.path.join(inp.out_dir, SUMMARY_FILE)] = api.text_writer(json.dumps(summary_dict(inp, out), indent=2))
+    api.write_files(files)
     return written
-
-
-def preview(p, ro, lo, hi, c, unit, size):
-    """The PNG preview of a receiver: a plan view of a planar receiver with its own aspect ratio
-    (the longer side `size` pixels) and labelled isolux lines at the legend's inner ticks; for a
-    curved receiver, its UV lightmap; None when it has neither."""
-    kind, cmap = c["scale_type"], c["colour_map"]
-    axes = colour.plan_axes(p.normals, p.areas)
-    if axes is None:
-        if ro.lightmap is None:
-            return None
-        return colour.preview_image(np.where(ro.covered, ro.lightmap, np.nan), lo, hi, kind, cmap, unit)
-    uv, w, h = colour.plan_uv(p.corners, axes, size)
-    img = bake_lightmap(uv, ro.values, w, h, dilate=0)
-    covered = coverage(uv, w, h) >= 0
-    patch_px = np.sqrt(np.mean(p.areas)) / max(np.ptp(p.corners @ axes[0]), np.ptp(p.corners @ axes[1])) * max(w, h)
-    levels = colour.legend_ticks(lo, hi, kind)[1:-1]
-    return colour.isolux_image(img, covered, lo, hi, kind, cmap, unit, levels, int(patch_px // 2))
 
 
 def summary_dict(inp, out) -> dict:

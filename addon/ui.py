@@ -2,7 +2,7 @@
 import bpy
 
 from .colour import format_value
-from .ops import role_objects
+from .ops import datasheet_available, role_objects
 from .scene_io import MESH_LIKE, reflectance_of
 
 
@@ -96,6 +96,7 @@ class VIEW3D_PT_hemilux_settings(_Sidebar, bpy.types.Panel):
         sub.active = s.write_files
         sub.prop(s, "output_folder", text="Folder")
         sub.prop(s, "lightmap_size")
+        sub.prop(s, "picture_size")
 
 
 class VIEW3D_PT_hemilux_results(_Sidebar, bpy.types.Panel):
@@ -154,6 +155,11 @@ class VIEW3D_PT_hemilux_photometry(_Sidebar, bpy.types.Panel):
         p = context.scene.hemilux.photometry
         layout = self.layout
         layout.operator("hemilux.export_photometry", icon="LIGHT_SPOT")
+        if datasheet_available():
+            op = layout.operator("hemilux.export_photometry", text="Export with Datasheet", icon="FILE")
+            op.datasheet = True
+        else:
+            _draw_datasheet_howto(layout.box())
         if not p.valid:
             layout.label(text="Not exported yet")
             return
@@ -162,6 +168,19 @@ class VIEW3D_PT_hemilux_photometry(_Sidebar, bpy.types.Panel):
         col.label(text=f"Efficiency: {p.efficiency:.1%}")
         col.label(text=f"Maximum intensity: {format_value(p.max_intensity)} {p.intensity_unit}")
         col.label(text="Beam angle: " + ("undefined" if p.beam_angle < 0 else f"{p.beam_angle:.1f}\u00b0"))
+        if p.ugr_crosswise >= 0:
+            col.label(text=f"UGR 4H x 8H, 70/50/20: {p.ugr_crosswise:.1f} crosswise, {p.ugr_endwise:.1f} endwise")
+
+
+def _draw_datasheet_howto(box):
+    """Where matplotlib cannot be imported (Blender does not bundle it): how to get the datasheet."""
+    col = box.column(align=True)
+    col.label(text="Datasheet (PDF): needs matplotlib", icon="INFO")
+    col.label(text="Blender does not bundle it. Install it")
+    col.label(text="into Blender's Python and restart:")
+    col.label(text="python -m pip install matplotlib")
+    col.label(text="(run with Blender's own python)")
+    col.label(text="UGR table and JSON: written without it")
 
 
 class VIEW3D_PT_hemilux_legend(_Sidebar, bpy.types.Panel):

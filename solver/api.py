@@ -42,7 +42,7 @@ import numpy as np
 from .accuracy.settings import resolve_accuracy
 from .core.constants import DEFAULT_TOLERANCE
 from .core.errors import SolverError
-from .core.mesh import Mesh, make_patches
+from .core.mesh import Mesh, make_patches, triangle_geometry
 from .core.scene import Scene, SolveSettings
 from .core.stats import integral, summary
 from .core.steps import drive, relay
@@ -59,7 +59,7 @@ from .solves import datasheet as datasheet_mod, direct, escape as escape_mod, fa
 from .solves import radiosity
 from .solves.direct import IrradianceResult
 from .solves.escape import EscapeResult
-from .solves.glare import CATALOGUE_SPACING, UGR_ROOMS
+from .solves.glare import CATALOGUE_SPACING, UGR_ROOMS, SampledArea
 from .solves.photometry import DistanceResult, PhotometryResult
 from .solves.radiosity import SceneResult
 from .solves.utilisation import photometric_table, zonal_flux
@@ -998,30 +998,55 @@ def photometry_files(run: Photometry, *, names: list, ies_path=None, ldt_path=No
 # UGR table's CSV)
 
 
-def photometry_datasheet(run: Photometry, *, emitter: Mesh | None = None, occluders=(), scene: Scene | None = None,
+def emitter_luminous_area(run: Photometry, emitter: Mesh) -> SampledArea:
+    """A_p(C, gamma) of a lamp of uniform Lambertian exitance M = flux / area (the photometry
+    command's emitter): its intensity is I = L A_p with the one luminance L = M / pi (the table
+    sums L x the projected visible area of every emitting triangle, photometry.compute_photometry),
+    so A_p = I / L exactly, on the table's own grid, hidden parts and occluders included; and the
+    luminance I / A_p is L wherever light leaves."""
+    r = run.result
+    area_m2 = float(triangle_geometry(np.asarray(emitter.corners, np.float64))[2].sum())
+    luminance = run.flux / area_m2 / np.pi
+    return SampledArea(np.asarray(r.c_angles_deg, float), np.asarray(r.gamma_angles_deg, float),
+                       np.asarray(r.intensity_cd, float) / luminance,
+                       f"the lamp's projected visible area = I / L, its luminance L = flux / area / pi = "
+                       f"{luminance:.6g} cd/m2 (uniform Lambertian exitance), on the table's grid")
+
+
+def _table_aligned_steps(result) -> dict:
+    """The area's sampling on the intensity table's own C planes and gammas (gamma to 90: the
+    table's step, or half of it where that does not divide 90), so that both interpolate between
+    the same directions: no light where the area is zero."""
+    g = result.gamma_step if abs(90.0 / result.gamma_step - round(90.0 / result.gamma_step)) < 1e-9 \
+        else result.gamma_step / 2.0
+    return {"c_step_deg": result.c_step, "gamma_step_deg": g}
+
+
+def photometry_datasheet(run: Photometry, *, emitter: Mesh | None = None, scene: Scene | None = None,
                          name: str = "", spacing: float = CATALOGUE_SPACING):
     """The datasheet of a computed table in cd (solves/datasheet.Datasheet): zonal flux, LOR, DFF,
-    luminance, direct ratios, the CIE 190 UGR table at `spacing` x H. The luminous area is the
-    emitter's projected visible area with the occluders hiding it (emitter=, occluders=), or for a
-    scene's luminaire (scene=, the scene run.scene solved) every surface that sends light out; the
-    lamp flux (the LOR's denominator) is the emitter's flux, or the scene's bare lamps' output.
-    SolverError: a table in W/sr, no downward flux, a spacing that does not divide the rooms."""
+    luminance, direct ratios, the CIE 190 UGR table at `spacing` x H. The luminous area: for the
+    lamp (emitter=; its occluders are in the table already) emitter_luminous_area; for a scene's
+    luminaire (scene=, the scene run.scene solved) the projected visible area of every surface
+    that sends light out (solves/datasheet.mesh_luminous_area, on the table's grid). The lamp flux
+    (the LOR's denominator) is the emitter's flux, or the scene's bare lamps' output. SolverError:
+    a table in W/sr, no downward flux, a spacing that does not divide the rooms."""
     r = run.result
     if r.unit != "cd":
         raise SolverError("the datasheet needs the table in cd: give the lamp flux in lumens (--flux-lm)")
     if run.scene is not None:
         if scene is None:
             raise SolverError("photometry_datasheet: a scene's table needs its scene (scene=)")
-        mesh, exitance, _ = photometry_mod.scene_emission(scene, run.scene)
-        area = datasheet_mod.mesh_luminous_area(mesh, luminous=exitance > 0, resolution=r.resolution)
         if not run.light_output_ratio > 0:
             raise SolverError("the scene lets no light out: no light output ratio for the datasheet")
+        mesh, exitance, _ = photometry_mod.scene_emission(scene, run.scene)
+        area = datasheet_mod.mesh_luminous_area(mesh, luminous=exitance > 0, resolution=r.resolution,
+                                                **_table_aligned_steps(r))
         lamp = r.flux_out / run.light_output_ratio  # the bare lamps' output, as the scene estimates it
     else:
         if emitter is None:
             raise SolverError("photometry_datasheet: give the emitter (emitter=)")
-        area = datasheet_mod.mesh_luminous_area(emitter, occluders=tuple(occluders), resolution=r.resolution)
-        lamp = run.flux
+        area, lamp = emitter_luminous_area(run, emitter), run.flux
     return datasheet_mod.datasheet_from_photometry(r, area, lamp_flux_lm=lamp, name=name, spacing=spacing)
 
 

@@ -199,7 +199,7 @@ def _of_emitter(args, console, outputs):
                               progress=progress)
     finally:
         progress.finish()
-    return run_, {"emitter": emitter, "occluders": occluders}
+    return run_, {"emitter": emitter}
 
 
 def _datasheet(args, build):

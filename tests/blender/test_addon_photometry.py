@@ -1,6 +1,5 @@
 """Export Photometry (issue 10 item 6): the files equal the `python -m solver photometry`
-command's for the same meshes, and the panel's figures equal the command's JSON. PNG previews keep
-the receiver's aspect ratio (issue 9 item 7).
+command's for the same meshes, and the panel's figures equal the command's JSON.
 
 The operator calls the solver's API on the meshes in memory and writes only the files asked for
 (IES, LDT, JSON; the PNG needs matplotlib); the reference is the command run on OBJ files this test
@@ -8,22 +7,19 @@ writes from the same evaluated meshes with 17 decimals, which round-trip float64
 is exact for the IES and LDT text (the same code on the same input; ISSUEDATE is the day, the same
 in both runs unless the test straddles midnight) once the command's source names ("Lamp.obj") are
 read as the operator's ("Lamp"), and for every JSON value except `seconds` and the inputs (file
-names there, object names here); the panel's FloatProperty values are float32 (rel 1e-6).
+names there, object names here); the panel's FloatProperty values are float32 (rel 1e-6). The
+datasheet (issue 24): its files and numbers, and what the panel says where matplotlib is missing.
 """
 import json
-import os
 import subprocess
 import sys
-import zlib
 from importlib import import_module
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from addon_scenes import square_over_desk  # noqa: E402
 from test_addon_scene import luminaire  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,33 +69,86 @@ def test_export_photometry_equals_the_command(extension, tmp_path):
     assert f"Beam angle: {p.beam_angle:.1f}\u00b0" in labels
 
 
-def read_png(path):
-    """(H, W, 3) uint8 of an 8-bit RGB PNG without filtering (colour.write_png's output)."""
-    data = Path(path).read_bytes()
-    w, h = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
-    idat, at = b"", 8
-    while at < len(data):
-        n = int.from_bytes(data[at:at + 4], "big")
-        if data[at + 4:at + 8] == b"IDAT":
-            idat += data[at + 8:at + 8 + n]
-        at += 12 + n
-    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 3 * w)
-    assert (raw[:, 0] == 0).all()
-    return raw[:, 1:].reshape(h, w, 3)
+def lm_luminaire(s):
+    """The luminaire of test_addon_scene with its lamp in lumens (a datasheet is in cd), coarse steps."""
+    lamp, desk, box = luminaire()
+    lamp.hemilux.flux, lamp.hemilux.flux_unit = 1000.0, "LM"
+    s.photometry_c_step, s.photometry_gamma_step, s.photometry_resolution = 30.0, 10.0, 32
+    bpy.context.view_layer.objects.active = lamp
+    return lamp
 
 
-def test_png_preview_has_the_receivers_aspect_ratio(extension):
-    lamp, desk = square_over_desk(0.2, 0.5, desk=1.0, patch=0.1)
-    desk.scale = (2.0, 1.0, 1.0)  # a 2 m x 1 m desk (its UVs still cover the unit square)
+def labels(extension):
+    from test_addon_register import draw_all
+    return [t for kind, t in draw_all(extension) if kind == "label"]
+
+
+def test_export_with_datasheet(extension, monkeypatch):
+    """Where matplotlib can be imported (the 5.0 test environment has it): the datasheet's PDF and
+    pages, the UGR CSV, and the JSON holding the same numbers as the CSV and the LDT. Where it
+    cannot (4.2's, Blender itself): the panel says how to get it and the operator refuses with one
+    message, writing nothing."""
     s = bpy.context.scene.hemilux
-    s.lightmap_size = 200
-    assert bpy.ops.hemilux.compute() == {"FINISHED"}
-    img = read_png(os.path.join(s.output_folder, "Desk.png"))
-    coloured = (img != 255).any(2)
-    cols = np.nonzero(coloured.any(0))[0]
-    w = int(np.argmax(np.diff(cols) > 1)) + 1 if (np.diff(cols) > 1).any() else len(cols)  # the map, left of the legend
-    rows = np.nonzero(coloured[:, :w].any(1))[0]
-    h = rows[-1] - rows[0] + 1
-    assert (w, h) == (200, 100), "2:1 like the desk, not the square UV map"
-    # isolux lines: black pixels inside the map (the colour maps have none)
-    assert ((img[:h, :w] == 0).all(2)).sum() > w
+    lm_luminaire(s)
+    out = Path(s.output_folder)
+    if not extension.addon.ops.datasheet_available():
+        assert "Datasheet (PDF): needs matplotlib" in labels(extension)
+        with pytest.raises(RuntimeError, match="matplotlib"):
+            bpy.ops.hemilux.export_photometry(datasheet=True)
+        assert not out.exists() or not list(out.iterdir())
+        return
+    assert "Datasheet (PDF): needs matplotlib" not in labels(extension)
+    assert bpy.ops.hemilux.export_photometry(datasheet=True) == {"FINISHED"}
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(["Lamp.ies", "Lamp.ldt", "Lamp.json", "Lamp.png", "Lamp_ugr.csv", "Lamp_datasheet.pdf",
+                            "Lamp_datasheet-1.png", "Lamp_datasheet-2.png"])
+    pdf = (out / "Lamp_datasheet.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF") and pdf.count(b"/Type /Page\n") + pdf.count(b"/Type /Page ") == 2
+    doc = json.loads((out / "Lamp.json").read_text())["datasheet"]
+    rows = [line.split(",") for line in (out / "Lamp_ugr.csv").read_text().splitlines()]
+    assert rows[0] == ["X/H", "Y/H", *doc["ugr"]["columns"]] and len(rows) == 20
+    for row, room, values in zip(rows[1:], doc["ugr"]["rooms_h"], doc["ugr"]["values"]):
+        assert [float(x) for x in row[:2]] == room
+        assert [None if t == "-" else float(t) for t in row[2:]] == values
+    ldt = import_module(extension.__name__ + ".solver.formats.ldt").read_ldt(out / "Lamp.ldt")
+    assert ldt.direct_ratios == doc["direct_ratios"]["values"] and 0 < min(ldt.direct_ratios)
+    p = s.photometry
+    row = doc["ugr"]["values"][doc["ugr"]["rooms_h"].index([4.0, 8.0])]
+    assert (p.ugr_crosswise, p.ugr_endwise) == pytest.approx((row[0], row[5]), abs=1e-5)
+    assert f"UGR 4H x 8H, 70/50/20: {row[0]:.1f} crosswise, {row[5]:.1f} endwise" in labels(extension)
+
+
+def test_without_matplotlib_the_panel_says_how_and_the_rest_is_written(extension, monkeypatch):
+    """Blender's own Python has no matplotlib (simulated here where it has): the panel's how-to,
+    the datasheet refused with a message (never a traceback), nothing written; the plain export
+    still writes the UGR table and the JSON with the datasheet's numbers."""
+    monkeypatch.setattr(extension.addon.ops, "_MATPLOTLIB", [False])
+    s = bpy.context.scene.hemilux
+    lm_luminaire(s)
+    out = Path(s.output_folder)
+    assert "Datasheet (PDF): needs matplotlib" in labels(extension)
+    with pytest.raises(RuntimeError, match="matplotlib, which Blender does not bundle"):
+        bpy.ops.hemilux.export_photometry(datasheet=True)
+    assert not out.exists() or not list(out.iterdir())
+    assert bpy.ops.hemilux.export_photometry() == {"FINISHED"}
+    assert sorted(p.name for p in out.iterdir()) == ["Lamp.ies", "Lamp.json", "Lamp.ldt", "Lamp_ugr.csv"]
+    doc = json.loads((out / "Lamp.json").read_text())
+    assert doc["datasheet"]["ugr"]["values"] and doc["datasheet"]["lamp_flux_lm"] == 1000.0
+
+
+def test_an_uplight_has_no_datasheet_but_its_files(extension, monkeypatch):
+    """No downward flux: no UGR table (a warning), the IES, LDT (its ten direct ratios 0) and JSON
+    (datasheet null, and why) still written; asked for, the datasheet is refused."""
+    monkeypatch.setattr(extension.addon.ops, "_MATPLOTLIB", [False])
+    s = bpy.context.scene.hemilux
+    lamp = lm_luminaire(s)
+    bpy.data.objects["Reflector"].hemilux.role = "NONE"
+    lamp.rotation_euler = (0.0, 0.0, 0.0)  # the one-sided square now faces up
+    out = Path(s.output_folder)
+    assert bpy.ops.hemilux.export_photometry() == {"FINISHED"}
+    assert sorted(p.name for p in out.iterdir()) == ["Lamp.ies", "Lamp.json", "Lamp.ldt"]
+    doc = json.loads((out / "Lamp.json").read_text())
+    assert doc["datasheet"] is None and "no flux below the horizontal" in doc["datasheet_note"]
+    ldt = import_module(extension.__name__ + ".solver.formats.ldt").read_ldt(out / "Lamp.ldt")
+    assert ldt.direct_ratios == [0.0] * 10
+    assert s.photometry.ugr_crosswise == -1.0
