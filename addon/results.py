@@ -102,6 +102,10 @@ def write_files(inp, out) -> list:
         files.update(mine)
         written.append(list(mine))
     files[os.path.join(inp.out_dir, SUMMARY_FILE)] = api.text_writer(json.dumps(summary_dict(inp, out), indent=2))
+    try:
+        os.makedirs(inp.out_dir, exist_ok=True)
+    except OSError as ex:
+        raise solver.SolverError(f"cannot create the output folder {inp.out_dir}: {ex.strerror}") from None
     api.write_files(files)
     return written
 

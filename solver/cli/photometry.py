@@ -261,7 +261,6 @@ def _run_file(args, console: Console) -> int:
     if src.suffix.lower() not in (".ldt", ".ies"):
         raise SolverError(f"--from {src}: a photometric file must end in .ldt (EULUMDAT) or .ies (IES LM-63)")
     check_outputs({"--ies": args.ies, "--ldt": args.ldt, "--json": args.json, **_sheet_outputs(args)}, [src])
-    console.info(f"photometric file {src}")
     ds, note = _datasheet(args, lambda: api.file_datasheet(src, spacing=args.ugr_spacing))
     inputs = {"from": str(src), "ugr_spacing": args.ugr_spacing}
     files = api.file_photometry_files(src, ies_path=args.ies, ldt_path=args.ldt, json_path=args.json,
@@ -269,6 +268,7 @@ def _run_file(args, console: Console) -> int:
     if ds is not None:
         files.update(api.datasheet_files(ds, pdf_path=args.datasheet, ugr_path=args.ugr))
     api.write_files(files)
+    console.info(f"photometric file {src}: " + (", ".join(str(p) for p in files) if files else "nothing written"))
     if ds is not None:
         print(f"{src.name}: lamp flux {ds.lamp_flux_lm:g} lm, luminaire flux {ds.luminaire_flux_lm:g} lm, "
               f"LOR {ds.lor:.4f}, DFF {ds.dff:.4f}; max {ds.max_intensity_cd_klm:g} cd/klm at C "
