@@ -70,7 +70,9 @@ def test_scene_command_writes_results_and_summary(scene):
     p = run(scene / "s.toml", "--out", out, "--workers", "1", "--quiet")
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""
-    assert sorted(x.name for x in out.iterdir()) == ["Room.csv", "Work.csv", "summary.json"]
+    assert sorted(x.name for x in out.iterdir()) == sorted(  # pictures: tests/test_cli_pictures.py
+        ["Room.csv", "Work.csv", "Work.png", "summary.json"] + [f"Room-facing{f}.png" for f in ("+x", "-x", "+y", "-y",
+                                                                                               "+z", "-z")])
     doc = json.loads((out / "summary.json").read_text())
     assert KEYS <= set(doc)
     assert doc["unit"] == "lux" and doc["flux_unit"] == "lm"
