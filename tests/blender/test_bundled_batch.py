@@ -14,17 +14,28 @@ Two independent checks:
   code and numpy are the same in both environments, so there is no rounding to allow for: any
   difference comes from the Blender side (geometry, units, roles, modifiers, UVs read differently).
 
+Desk.png is the desk's plan view (issue 24): 1200 px on its long side, printing 190 mm long, and
+exactly the picture the solver draws of the CSV's values on the add-on's own patches of the desk
+(read here from the .blend, in this process), compared pixel for pixel through an independent PNG
+reader (tests/png_reader.py). The CSV prints E with 15 significant digits: a pixel would differ only
+where a value sits within ~1e-13 of a colour step or an isolux level.
+
 HEMILUX_BATCH_OUT: write the outputs there (kept after the tests) instead of a temporary folder.
 """
 import json
 import os
 import subprocess
 import sys
+from importlib import import_module
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: the PNG reader
+from png_reader import read_png  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = ROOT / "blend_scenes" / "spiral_desk.blend"
@@ -76,3 +87,22 @@ def test_equal_to_the_other_blender_version(batch):
     summary, other = dict(summary), dict(other)
     summary.pop("seconds"), other.pop("seconds")
     assert summary == other
+
+
+def test_the_desk_picture_is_the_plan_view_of_its_csv(batch, extension):
+    _, out, _ = batch
+    png = read_png(out / "Desk.png")
+    assert max(png["rgb"].shape[:2]) == 1200 and png["text"]["Title"] == "Desk: illuminance"
+    assert png["dpi"] == pytest.approx(1200 * 25.4 / 190, rel=1e-3)
+    bpy.ops.wm.open_mainfile(filepath=str(SCENE))
+    scene_io = extension.addon.scene_io
+    desk = bpy.data.objects["Desk"]
+    rec = scene_io.receiver_input(desk, bpy.context.evaluated_depsgraph_get(), scene_io.metres_per_unit(bpy.context.scene))
+    rows = np.loadtxt(out / "Desk.csv", delimiter=",", skiprows=1, ndmin=2)
+    np.testing.assert_allclose(rows[:, :3], rec.patches.centroids, atol=1e-9)  # row i is patch i
+    pictures = import_module(extension.__name__ + ".solver.report.pictures")
+    (want,) = pictures.receiver_pictures("Desk", rec.patches.corners, rows[:, 6], unit="lux")
+    assert np.array_equal(png["rgb"], want.picture.rgb)
+    x0, y0, x1, y1 = want.picture.map_box
+    assert abs((x1 - x0) * 0.6 - (y1 - y0)) <= 2  # the desk is 1.0 m x 0.6 m
+    assert want.picture.view.name == "plan" and len(want.picture.levels) >= 3
