@@ -1,12 +1,14 @@
 """An IES file hemilux writes, read by Blender's Cycles IES texture on a point light and baked on a
 plane below, gives the far-field illuminance hemilux predicts for that plane (issue 10).
 
-Table: photometry.md section 6a's test distribution made bilateral (about C0-C180), so its 600
-sin g cos C term makes +x four times brighter than -x at the horizon: a C0 pointing the wrong way
-would show up as a factor of up to 4. Blender's IES frame is the mirror image of Type C as hemilux
-and Radiance read it (C0 = the light's -Y, C90 = -X; photometry.md 6b): rotating the light by +90
-degrees about z puts C0 on +x, and a bilateral table is unchanged by the remaining mirror.
-Normalisation [BL ies.cpp]: a 1 W point light of radius 0 gives I = cd x 1.00010 / 177.83 W/sr;
+Table: I = 1000 + 600 sin g cos C + 300 sin g sin C + 400 cos g cd (a test distribution whose
+terms point along +x, +y and -z), made bilateral (about C0-C180), so its 600 sin g cos C term
+makes +x four times brighter than -x at the horizon: a C0 pointing the wrong way would show up as a
+factor of up to 4. Blender's IES frame is the mirror image of Type C as hemilux and Radiance read
+it (C0 = the light's -Y, C90 = -X: gamma = acos(-z), C = atan2(x, y) + pi in Cycles' svm_node_ies,
+blender/blender intern/cycles/kernel/svm/ies.h): rotating the light by +90 degrees about z puts
+C0 on +x, and a bilateral table is unchanged by the remaining mirror. Normalisation (Cycles'
+intern/cycles/util/ies.cpp): a 1 W point light of radius 0 gives I = cd x 1.00010 / 177.83 W/sr;
 the DIFFUSE / DIRECT bake of a white receiver is E / pi. A zero-radius point light has no sampling
 noise. Measured: baked / predicted = 0.9995 ... 1.0006 over the 25 points (Blender interpolates
 the table cubically, hemilux bilinearly; at 5 x 2.5 degrees they differ by < 0.1 %); tolerance
