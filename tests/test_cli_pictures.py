@@ -85,13 +85,15 @@ def test_scene_draws_a_picture_per_facing_direction_and_a_chart(room):
     drawn = {x.suffix: x.picture for x in pictures.receiver_pictures("Room", patches.corners, rows[:, 6], unit="lux",
                                                                     long_side_px=SIZE)}
     assert sorted(drawn) == sorted(f"-facing{f}" for f in FACES)
-    lo, hi = planview.auto_scale(rows[:, 6])
+    masks = {part.suffix: part.mask for part in pictures.receiver_plan("Room", patches.corners).parts}
     for suffix, pic in drawn.items():
         png = read_png(out / f"Room{suffix}.png")
         assert np.array_equal(png["rgb"], pic.rgb), suffix
         assert max(png["rgb"].shape[:2]) == SIZE and png["dpi"] == pytest.approx(SIZE * 25.4 / 190, rel=1e-3)
         assert png["text"]["Title"] == f"Room (facing {suffix[7:]}): illuminance"
-        assert pic.scale == (lo, hi), "one colour scale for the room's six pictures"
+        # each face on its own colour scale: its own patches' range (the ceiling's hot spot over
+        # the lamp would leave the walls one colour on the room's range)
+        assert pic.scale == planview.auto_scale(rows[masks[suffix], 6]), suffix
         x0, y0, x1, y1 = pic.map_box
         ratio = 1.0 if suffix[-1] == "z" else 3.0 / 2.5
         assert abs((x1 - x0) - ratio * (y1 - y0)) <= 2, (suffix, pic.map_box)

@@ -9,9 +9,11 @@ anything is computed (an output path is checked first, as every output is):
   plan view of it all, "<name>.png", in plan or in its own plane (planview.choose_view);
 * otherwise each facing group holding at least 5 % of the area gets its own, "<name>-facing+x.png"
   ("-facing-y", ... along a world axis; "-facing-az135" for a wall facing azimuth 135 degrees,
-  counterclockwise from +x; "-part3" otherwise), seen from the side it faces, all on one colour
-  scale (the whole receiver's range) so that they compare; the rest (a desk top's thin edges) is
-  left out and said so;
+  counterclockwise from +x; "-part3" otherwise), seen from the side it faces, each on its own
+  colour scale (its own range, as its title's min / max: one scale for a box room's six faces
+  would spend the walls' whole picture on one colour under a ceiling's hot spot; a scale given,
+  as the add-on's fixed scale, is every part's); the rest (a desk top's thin edges) is left out
+  and said so;
 * a surface turning more than MAX_PARTS ways (a sphere, a lamp) gets none: a plan view cannot
   show it (the add-on then keeps its UV lightmap preview).
 
@@ -133,8 +135,8 @@ def receiver_pictures(name: str, corners, values, *, unit: str, long_side_px: in
                       scale=None, scale_type: str = "LINEAR", colour_map: str = "RAINBOW",
                       info=None) -> list[Drawn]:
     """The plan views of a receiver (receiver_plan) with its patch values (P,), each a Drawn
-    (file suffix, planview.Picture). scale: the colours' (low, high), None: the receiver's own
-    range (one scale for all its parts). info(text): what is left out and why."""
+    (file suffix, planview.Picture). scale: the colours' (low, high) of every part, None: each
+    part's own range. info(text): what is left out and why."""
     info = info or (lambda text: None)
     corners, values = np.asarray(corners, np.float64), np.asarray(values, np.float64)
     if len(corners) != len(values):
@@ -142,8 +144,6 @@ def receiver_pictures(name: str, corners, values, *, unit: str, long_side_px: in
     plan = receiver_plan(name, corners)
     if plan.note:
         info(plan.note)
-    if len(plan.parts) > 1 and scale is None:
-        scale = planview.auto_scale(values, scale_type)
     out = []
     for part in plan.parts:
         sel = slice(None) if part.mask is None else part.mask
