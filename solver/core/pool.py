@@ -48,9 +48,20 @@ def sigint_blocked():
 
 
 def spawn_pool(processes: int, initializer=None, initargs=()):
-    """A "spawn" process pool whose workers (and helper threads) never see SIGINT (sigint_blocked)."""
-    with sigint_blocked():
-        return mp.get_context("spawn").Pool(processes, initializer=initializer, initargs=initargs)
+    """A "spawn" process pool whose workers (and helper threads) never see SIGINT (sigint_blocked).
+    A Ctrl-C held back while the pool started is delivered as the block ends: the pool is then
+    terminated here, before the interrupt propagates (left behind, its workers lost their pipes
+    when this process exited and printed tracebacks)."""
+    pool = None
+    try:
+        with sigint_blocked():
+            pool = mp.get_context("spawn").Pool(processes, initializer=initializer, initargs=initargs)
+    except BaseException:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+        raise
+    return pool
 
 
 class Runner:
