@@ -114,6 +114,57 @@ def test_bad_files_are_refused(files, edit, message):
         read_scene_file(write(files, edit(BASE)))
 
 
+MATERIAL = BASE.replace('reflectance = 0.3', 'reflectance = 0.3\nKEYS')
+
+
+def _material_scene(files, keys):
+    return read_scene_file(write(files, MATERIAL.replace("KEYS", keys)))
+
+
+def test_material_keys_are_read(files):
+    """The issue 21 keys reach SceneObject and its Material; a scene without them stays Lambertian."""
+    scene, _, _ = read_scene_file(write(files, BASE))
+    assert not scene.has_optics and all(o.is_lambertian for o in scene.objects)
+    scene, _, _ = _material_scene(files, 'specular = 0.6\nspread_deg = 2.5\nback = { reflectance = 0.4 }')
+    t = scene.objects[2]
+    assert scene.has_optics and not t.is_lambertian
+    assert (t.material.front.reflectance, t.material.front.specular, t.material.front.spread_deg) == (0.3, 0.6, 2.5)
+    assert t.material.back.reflectance == 0.4 and t.material.back.specular == 0.0
+    scene, _, _ = _material_scene(files, 'specular_table = [[0, 0.5], [60, 0.6], [90, 0.65]]')
+    assert scene.objects[2].material.front.specular_table == ((0.0, 0.5), (60.0, 0.6), (90.0, 0.65))
+    scene, _, _ = _material_scene(files, 'transmittance = 0.5')
+    m = scene.objects[2].material
+    assert m.back == m.front and m.front.transmittance == 0.5  # a cover acts from both sides
+    scene, _, _ = read_scene_file(write(files, BASE.replace('reflectance = 0.3', 'ior = 1.5\ntransmittance_regular = 0.9')))
+    assert abs(float(scene.objects[2].material.front.regular_at(1.0)) - 0.9) < 1e-12
+    scene, _, _ = _material_scene(files, 'specular = 0.0')  # a zero adds nothing
+    assert scene.objects[2].is_lambertian and not scene.has_optics
+
+
+@pytest.mark.parametrize("keys, words", [
+    ('specular = 0.8', "the parts add up to 1.1"),
+    ('specular = -0.1', "specular must not be negative"),
+    ('transmittance = -0.2', "transmittance must not be negative"),
+    ('specular = 0.5\nspread_deg = 46', "spread_deg must lie within 0-45 degrees, got 46"),
+    ('ior = 0.95', "ior must be at least 1, got 0.95"),
+    ('specular_table = [[0, 0.5], [40, 0.6], [30, 0.6]]', "specular_table row 3: theta_deg must increase"),
+    ('specular_table = [[0, 0.5], [95, 0.6]]', "specular_table row 2: theta_deg must lie within 0-90"),
+    ('specular_table = "high"', "specular_table must be a list"),
+    ('specular = "high"', "specular must be a number"),
+    ('back = 0.5', "back must be a table"),
+    ('back = { transmittance = 0.1 }', "back: key 'transmittance' not allowed"),
+    ('transmittance = 0.4\ntransmittance_regular = 0.4', "the parts add up to 1.1"),
+    ('shininess = 3', "unknown key 'shininess'"),
+])
+def test_bad_material_values_are_refused(files, keys, words):
+    """Every bad value: one line naming the file, the object and the key (issue 21's list)."""
+    with pytest.raises(SolverError) as exc:
+        _material_scene(files, keys)
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(str(files / "s.toml")) and words in msg, msg
+    assert "object 'Table'" in msg
+
+
 def test_winding_number_inside_and_outside():
     m = box((0, 0, 0), (1, 1, 1), False)
     w = winding_numbers(np.array([[0.5, 0.5, 0.5], [2, 0.5, 0.5], [0.5, 0.5, 1.0001]]), m)

@@ -1,7 +1,7 @@
 """The scene every radiosity solve reads: objects with roles, reflectances and fluxes, and grids.
 
     Scene(objects=[SceneObject(name, mesh, role, flux_lm=..|flux_w=..|exitance_w_m2=..,
-                               reflectance=0.0, patch_size_m=None), ...],
+                               reflectance=0.0, patch_size_m=None, specular=None, ...), ...],
           grids=[Grid(name, points, normals), ...])
     SolveSettings(method="auto", resolution=None, indirect=True, tolerance=1e-3,
                   max_iterations=100, exchange_resolution=None, lamp_samples=256, accuracy=None)
@@ -21,7 +21,13 @@ answer). Surfaces reflect from their front side (the right-hand normal of the tr
 emitters emit); light striking a back side is absorbed there. Meshes are in metres (read them with
 formats.meshio.read_mesh(path, unit) or build them with mesh.mesh_from_arrays).
 
-validate_scene(scene) raises SolverError for: no emitter, two objects or grids of one name (or a
+Materials beyond Lambert (issue 21; core/materials.py, docs/optics.md): specular, specular_table,
+spread_deg, transmittance, transmittance_regular, ior and back (a dict of the back side's
+reflection keys), each None when not given. An object without them (SceneObject.is_lambertian) is
+today's surface; `material` is the Material of both sides (materials.material_from_keys, which
+refuses every bad value with one line naming the object and the key).
+
+validate_scene(scene) raises SolverError for: a bad material value (material_from_keys), no emitter, two objects or grids of one name (or a
 name that is not a file name), an unknown role, rho outside [0, 1), an emitter with none or more
 than one of flux_lm / flux_w / exitance_w_m2, a flux on a non-emitter, emitters mixing lm and W
 (exitance_w_m2 counts as W), a patch size <= 0, grids of the wrong shape, and grid points inside a
@@ -36,10 +42,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SolverError
+from .materials import Material, lambertian, material_from_keys
 from .mesh import Mesh, is_closed, orientation, triangle_geometry
 
 ROLES = ("emitter", "receiver", "occluder")
 FLUX_KINDS = ("flux_lm", "flux_w", "exitance_w_m2")
+# the material keys beyond `reflectance` (core/materials.py); None = not given
+OPTICS_KEYS = ("specular", "specular_table", "spread_deg", "transmittance", "transmittance_regular", "ior")
 _NAME = re.compile(r"^[A-Za-z0-9_.\- ]+$")
 
 
@@ -53,6 +62,32 @@ class SceneObject:
     exitance_w_m2: float | None = None
     reflectance: float = 0.0
     patch_size_m: float | None = None  # None or 0: the mesh's own triangles
+    specular: float | None = None  # mirror reflectance (front; both sides of a transmitter)
+    specular_table: list | tuple | None = None  # [[theta_deg, rho], ...] instead of specular
+    spread_deg: float | None = None  # semi-specular lobe, Gaussian sigma (0: a perfect mirror)
+    transmittance: float | None = None  # diffuse (opal)
+    transmittance_regular: float | None = None  # straight through (a clear pane)
+    ior: float | None = None  # a dielectric pane: Fresnel instead of constants
+    back: dict | None = None  # the back side's reflection keys (reflectance, specular, ...)
+
+    @property
+    def optics_keys(self) -> dict:
+        """The material keys given beyond `reflectance` (empty for today's surfaces)."""
+        return {k: getattr(self, k) for k in OPTICS_KEYS if getattr(self, k) is not None}
+
+    @property
+    def is_lambertian(self) -> bool:
+        """Today's surface: no key beyond `reflectance` (or keys that leave it so: specular 0)."""
+        if not self.optics_keys and self.back is None:
+            return True
+        return self.material.is_lambertian
+
+    @property
+    def material(self) -> Material:
+        """Both sides' Material (SolverError naming the object and the key for a bad value)."""
+        if not self.optics_keys and self.back is None:
+            return lambertian(self.reflectance)
+        return material_from_keys(self.name, {"reflectance": self.reflectance, **self.optics_keys}, self.back)
 
     @property
     def flux_kind(self) -> str | None:
@@ -74,6 +109,12 @@ class Scene:
 
     def by_role(self, role: str) -> list:
         return [o for o in self.objects if o.role == role]
+
+    @property
+    def has_optics(self) -> bool:
+        """Some object has a material beyond Lambert (the scene solve then models its luminaires'
+        optics: solves/radiosity/luminaires.py)."""
+        return any(not o.is_lambertian for o in self.objects)
 
     @property
     def result_unit(self) -> str:
@@ -150,6 +191,7 @@ def validate_scene(scene: Scene) -> None:
             raise SolverError(f"object {o.name!r}: mesh must be a solver.Mesh")
         o.reflectance = _check_number(f"object {o.name!r}: reflectance", o.reflectance, 0.0, 1.0,
                                       hi_open=True)
+        _ = o.material  # its keys checked: one line naming the object and the key
         if o.patch_size_m is not None:
             ps = _check_number(f"object {o.name!r}: patch_size", o.patch_size_m, 0.0)
             o.patch_size_m = ps if ps > 0 else None

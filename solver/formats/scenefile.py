@@ -21,14 +21,23 @@
     mesh = "lamp.obj"          # OBJ or PLY, path relative to this file
     role = "emitter"           # emitter | receiver | occluder
     flux_lm = 900              # emitters: exactly one of flux_lm, flux_w, exitance_w_m2
-    reflectance = 0.0          # optional, default 0
+    reflectance = 0.0          # optional, default 0: diffuse reflectance
     patch_size = 0.05          # optional, metres; absent or 0: the mesh's own triangles
+    # materials beyond Lambert (issue 21; core/materials.py, docs/scene_files.md), all optional:
+    specular = 0.85            # mirror reflectance, or
+    specular_table = [[0, 0.8], [60, 0.85], [90, 0.95]]   # [theta_deg, rho] against incidence
+    spread_deg = 3.0           # semi-specular lobe, Gaussian sigma, 0-45 (0: a perfect mirror)
+    transmittance = 0.5        # diffuse transmittance (opal): both sides
+    transmittance_regular = 0.9  # straight through (a clear pane): both sides
+    ior = 1.5                  # a dielectric pane: Fresnel reflectance and transmittance
+    back = { reflectance = 0.8 }  # the back side's reflection keys (default: black, or the
+                               # front's when the object transmits)
     [[grid]]
     name = "Workplane"
     points = "grid.csv"        # header x,y,z,nx,ny,nz, relative to this file
 
 Unknown keys, wrong types, missing files and everything validate_scene refuses raise SolverError
-naming the file and the key. `tolerance` is the radiosity stopping rule (unshot flux), `accuracy`
+naming the file and the key (a bad material value names the file, the object and the key). `tolerance` is the radiosity stopping rule (unshot flux), `accuracy`
 the direct stage's target error (accuracy/resolution.py); the scene command's --tolerance overrides
 `accuracy`. patch_size is in metres whatever `unit` says (as --patch-size).
 """
@@ -46,7 +55,11 @@ SOLVE_KEYS = {"method": str, "resolution": int, "indirect": bool, "tolerance": f
               "max_iterations": int, "exchange_resolution": int, "lamp_samples": int, "accuracy": float,
               "lamp_stand_in": bool, "bright_gather": bool}
 OBJECT_KEYS = {"name": str, "mesh": str, "role": str, "flux_lm": float, "flux_w": float,
-               "exitance_w_m2": float, "reflectance": float, "patch_size": float}
+               "exitance_w_m2": float, "reflectance": float, "patch_size": float,
+               "specular": float, "spread_deg": float, "transmittance": float, "transmittance_regular": float,
+               "ior": float}
+# material keys that are not scalars: checked by core/materials.material_from_keys
+OBJECT_TABLES = ("specular_table", "back")
 GRID_KEYS = {"name": str, "points": str}
 
 
@@ -69,7 +82,12 @@ def read_scene_file(path, console=None, *, warn=None) -> tuple[Scene, SolveSetti
     info = {"unit": unit, "meshes": {}, "grids": {}}
     scene = Scene()
     for i, o in enumerate(objs):
-        t = table(path, f"object {i + 1}", o, OBJECT_KEYS, ("name", "mesh", "role"))
+        if not isinstance(o, dict):
+            raise SolverError(f"{path}: object {i + 1} must be a table")
+        where = f"object {o['name']!r}" if isinstance(o.get("name"), str) else f"object {i + 1}"
+        check_keys(path, where, o, [*OBJECT_KEYS, *OBJECT_TABLES])
+        t = table(path, where, {k: v for k, v in o.items() if k not in OBJECT_TABLES}, OBJECT_KEYS,
+                  ("name", "mesh", "role"))
         mesh_path = base / t["mesh"]
         if not mesh_path.is_file():
             raise SolverError(f"{path}: object {t['name']!r}: mesh {t['mesh']!r} not found ({mesh_path})")
@@ -80,7 +98,10 @@ def read_scene_file(path, console=None, *, warn=None) -> tuple[Scene, SolveSetti
         scene.objects.append(SceneObject(
             name=t["name"], mesh=mesh, role=t["role"], flux_lm=t.get("flux_lm"), flux_w=t.get("flux_w"),
             exitance_w_m2=t.get("exitance_w_m2"), reflectance=t.get("reflectance", 0.0),
-            patch_size_m=t.get("patch_size") or None))
+            patch_size_m=t.get("patch_size") or None, specular=t.get("specular"),
+            specular_table=o.get("specular_table"), spread_deg=t.get("spread_deg"),
+            transmittance=t.get("transmittance"), transmittance_regular=t.get("transmittance_regular"),
+            ior=t.get("ior"), back=o.get("back")))
     for i, g in enumerate(grids):
         t = table(path, f"grid {i + 1}", g, GRID_KEYS, ("name", "points"))
         pts_path = base / t["points"]
