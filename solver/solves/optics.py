@@ -32,8 +32,9 @@ from __future__ import annotations
 import math
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,7 +48,7 @@ from ..formfactors.views import tangent_frames
 from .photometry import check_steps, flux_integral, type_c_direction
 
 MAX_BOUNCES = 100  # specular and transmitted segments followed per path; the rest is "truncated"
-MIN_WEIGHT = 1e-6  # backward: a branch weaker than this (of its pixel) is dropped
+MIN_WEIGHT = 1e-6  # backward: a branch weaker than this (of the largest pixel weight) is dropped
 # the pixel error from the two checkerboard halves a, b of a view (each a grid sqrt(2) coarser,
 # estimating I by 2 I_a and 2 I_b): taken as independent, the error of their mean I_a + I_b is half
 # their difference, |I_a - I_b| (checked against converged runs: tests/test_optics.py)
@@ -144,8 +145,9 @@ def _outline(pts: np.ndarray) -> np.ndarray:
     ph = np.pi * (1.0 + math.sqrt(5.0)) * k
     r = np.sqrt(1.0 - z * z)
     dirs = np.stack([r * np.cos(ph), r * np.sin(ph), z], 1)
-    proj = pts @ dirs.T
-    return pts[np.unique(np.concatenate([proj.argmax(0), proj.argmin(0)]))]
+    pts = np.unique(pts, axis=0)  # corners repeat each vertex about 6 times
+    proj = dirs @ pts.T  # (directions, vertices): the reductions run along contiguous rows
+    return pts[np.unique(np.concatenate([proj.argmax(1), proj.argmin(1)]))]
 
 
 def assemble(parts) -> Geometry:
@@ -321,6 +323,22 @@ class Tallies:
     absorbed: np.ndarray  # (S, parts)
     truncated: np.ndarray  # (S,)
     rays: int
+    leaving: "Leaving | None" = None  # the escaping rays themselves (shoot(keep_escaped=True))
+
+
+@dataclass(frozen=True)
+class Leaving:
+    """Rays that leave the luminaire: from their last point, their direction, their source (0 the
+    lamp, 1 + u unit u) and their fraction of that source's flux."""
+
+    origin: np.ndarray
+    direction: np.ndarray
+    source: np.ndarray
+    fraction: np.ndarray
+
+    def flux(self, out_flux: np.ndarray, emitted: float) -> np.ndarray:
+        """Each ray's flux, the sources' fluxes given (the lamp's emitted, the units' out_flux)."""
+        return self.fraction * np.concatenate([[emitted], out_flux])[self.source]
 
 
 def _choose(s: SurfaceHit, u):
@@ -330,13 +348,14 @@ def _choose(s: SurfaceHit, u):
     return u < s.rho_s / np.where(c > 0, c, 1.0), c
 
 
-def shoot(geo: Geometry, rays: Rays, n_sources: int) -> Tallies:
-    """Follow the rays (module docstring, 1.) and tally where their flux goes."""
+def shoot(geo: Geometry, rays: Rays, n_sources: int, keep_escaped: bool = False) -> Tallies:
+    """Follow the rays (module docstring, 1.) and tally where their flux goes; keep_escaped: the
+    escaping rays too (Tallies.leaving)."""
     o, d, w, src, skip = rays.origin, rays.direction, rays.weight, rays.source, rays.skip
     npart = len(geo.materials)
     esc = np.zeros(n_sources)
     ab = np.zeros(n_sources * npart)
-    dep = []
+    dep, gone = [], []
     total = 0
     ids = np.arange(len(o))
     for bounce in range(MAX_BOUNCES + 1):
@@ -346,6 +365,8 @@ def shoot(geo: Geometry, rays: Rays, n_sources: int) -> Tallies:
         h = cast(geo.bvh, o, d, skip=skip)
         miss = ~h.hit
         esc += np.bincount(src[miss], weights=w[miss], minlength=n_sources)
+        if keep_escaped:
+            gone.append((o[miss], d[miss], src[miss], w[miss]))
         o, d, w, src, ids = o[h.hit], d[h.hit], w[h.hit], src[h.hit], ids[h.hit]
         t = h.triangle[h.hit]
         hh = type(h)(t, h.distance[h.hit], h.u[h.hit], h.v[h.hit])
@@ -374,7 +395,11 @@ def shoot(geo: Geometry, rays: Rays, n_sources: int) -> Tallies:
     dest = np.concatenate([x[0] for x in dep]) if dep else np.zeros(0, dtype=np.int64)
     srcs = np.concatenate([x[1] for x in dep]) if dep else np.zeros(0, dtype=np.int64)
     frac = np.concatenate([x[2] for x in dep]) if dep else np.zeros(0)
-    return _aggregate(dest, srcs, frac, esc, ab.reshape(n_sources, npart), trunc, total, n_sources)
+    tal = _aggregate(dest, srcs, frac, esc, ab.reshape(n_sources, npart), trunc, total, n_sources)
+    if not keep_escaped:
+        return tal
+    cat = [np.concatenate([g[k] for g in gone]) if gone else np.zeros((0, 3) if k < 2 else 0) for k in range(4)]
+    return replace(tal, leaving=Leaving(cat[0], cat[1], cat[2].astype(np.int64), cat[3]))
 
 
 def _aggregate(dest, src, frac, esc, ab, trunc, total, n_sources) -> Tallies:
@@ -426,14 +451,17 @@ class ViewRays:
     view: np.ndarray  # (R,) view index within the batch
     half: np.ndarray  # (R,) 0 / 1: the checkerboard half of its pixel
     turn: np.ndarray  # (R,) per pixel turn of the lobe nodes (radians)
-    pixel_area: float
+    weight: np.ndarray  # (R,) what the pixel's radiance is multiplied by: its area (m2), or for a
+    # point's gather (optics_gather.py) its solid angle x the cosine at the receiver
 
 
-def view_rays(geo: Geometry, directions: np.ndarray, n: int, index0: int) -> ViewRays:
+def view_rays(geo: Geometry, directions: np.ndarray, n: int, index) -> ViewRays:
     """Pixel-centre rays of parallel views looking along -d for unit directions d (D, 3): square
     pixels of side 2 R / n (R the luminaire's bounding radius) over the bounding box of the
     luminaire's projection, the grid turned by atan(1 / golden ratio) and shifted per view by the
-    R2 sequence, as formfactors/ortho.py does (its comments give the measured reasons)."""
+    R2 sequence, as formfactors/ortho.py does (its comments give the measured reasons); index (D,):
+    each view's own index in that sequence (or the first one's, an int)."""
+    index = np.arange(len(directions)) + index if np.ndim(index) == 0 else np.asarray(index)
     w = -directions
     u, v = tangent_frames(w)
     a = math.atan(2.0 / (1.0 + math.sqrt(5.0)))
@@ -442,7 +470,7 @@ def view_rays(geo: Geometry, directions: np.ndarray, n: int, index0: int) -> Vie
     px = 2.0 * geo.radius / n
     out_o, out_v, out_h, out_t = [], [], [], []
     for k in range(len(directions)):
-        i = index0 + k
+        i = int(index[k])
         jx, jy = (i * 0.7548776662466927 + 0.5) % 1.0, (i * 0.5698402909980532 + 0.5) % 1.0
         qx, qy = pts @ u[k], pts @ v[k]
         x0 = (math.floor(qx.min() / px - jx - 1.0) + jx) * px  # a pixel of margin: the outline
@@ -458,7 +486,8 @@ def view_rays(geo: Geometry, directions: np.ndarray, n: int, index0: int) -> Vie
         out_t.append(2.0 * np.pi * ((np.arange(len(x)) * 0.6180339887498949 + i * 0.3819660112501051) % 1.0))
     o = np.concatenate(out_o)
     view = np.concatenate(out_v)
-    return ViewRays(o, -directions[view], view, np.concatenate(out_h), np.concatenate(out_t), px * px)
+    return ViewRays(o, -directions[view], view, np.concatenate(out_h), np.concatenate(out_t),
+                    np.full(len(o), px * px))
 
 
 @dataclass(frozen=True)
@@ -479,7 +508,8 @@ def trace_views(geo: Geometry, vr: ViewRays, n_views: int, lobe_rule) -> ViewSum
     rule's nodes the first time on a path, one low-discrepancy lobe direction after that."""
     o, d = vr.origin, vr.direction
     vh = vr.view * 2 + vr.half
-    w = np.full(len(o), vr.pixel_area)
+    w = np.asarray(vr.weight, dtype=np.float64).copy()
+    floor = MIN_WEIGHT * (float(w.max()) if len(w) else 0.0)
     turn, split = vr.turn, np.zeros(len(o), dtype=bool)
     skip = np.full(len(o), -1, dtype=np.int64)
     ids = np.arange(len(o))
@@ -502,7 +532,7 @@ def trace_views(geo: Geometry, vr: ViewRays, n_views: int, lobe_rule) -> ViewSum
         units.append(un[has])
         uw.append(w[has] / np.pi)
         uvh.append(vh[has])
-        nxt = _continue(s, d, w, vh, turn, split, ids, t, lobe_rule, depth, MIN_WEIGHT * vr.pixel_area)
+        nxt = _continue(s, d, w, vh, turn, split, ids, t, lobe_rule, depth, floor)
         o, d, w, vh, turn, split, ids, skip = nxt
     return ViewSums(emit.reshape(n_views, 2), np.concatenate(uvh), np.concatenate(units),
                     np.concatenate(uw), total)
@@ -580,30 +610,66 @@ class OpticsResult:
     rays: dict = field(default_factory=dict)
     seconds: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    decisions: dict = field(default_factory=dict)
 
 
-def _forward(geo: Geometry, emitted: float, n_lamp: int, n_unit: int, replicates: int, bare: Geometry | None):
+@dataclass(frozen=True)
+class FluxBalance:
+    """The forward part (module docstring, 1.) per replicate: the luminaire's balance, the bare
+    lamp's escaped flux (the luminaire's own when it is only lamps), each unit's radiosity B and,
+    when asked for, the rays that leave (for the scene solve: where the luminaire's light goes)."""
+
+    balances: tuple  # Balance per replicate
+    bare_escaped: np.ndarray  # (R,)
+    radiosity: np.ndarray  # (R, U) B = out-flux / area per unit
+    rays: int
+    leaving: tuple = ()  # Leaving per replicate (keep_escaped)
+
+    @property
+    def escaped(self) -> np.ndarray:
+        return np.array([b.escaped for b in self.balances])
+
+    @property
+    def lor(self) -> np.ndarray:
+        return self.escaped / self.bare_escaped
+
+    @property
+    def absorbed(self) -> np.ndarray:
+        """(parts,) mean absorbed flux per part."""
+        return np.mean([b.absorbed for b in self.balances], axis=0)
+
+
+def flux_balance(geo: Geometry, emitted: float, n_lamp: int, n_unit: int, replicates: int, bare: Geometry | None,
+                 keep_escaped: bool = False) -> FluxBalance:
     """Per replicate: the balance of the luminaire and, with `bare`, the bare lamp's escaped flux,
     each replicate its own shifted low-discrepancy set (shifts from the R_5 sequence). The units'
     rays are shared by the out-flux of a first solve with each unit's transfers guessed from the
     lamp's (the lamp rays' deposits alone: E0)."""
     nu = len(geo.unit_tri)
     shifts = rd_points(replicates, 5, None, start=1)
-    out, bare_out, rays = [], [], 0
+    out, bare_out, leaving, rays = [], [], [], 0
     for r in range(replicates):
-        lt = shoot(geo, lamp_rays(geo, n_lamp, shifts[r]), nu + 1)
+        lt = shoot(geo, lamp_rays(geo, n_lamp, shifts[r]), nu + 1, keep_escaped)
         tal = lt
         if nu and n_unit:
             e0 = solve_balance(lt, emitted, nu).out_flux
-            ut = shoot(geo, unit_rays(geo, unit_counts(e0, n_unit), shifts[r, :4]), nu + 1)
+            ut = shoot(geo, unit_rays(geo, unit_counts(e0, n_unit), shifts[r, :4]), nu + 1, keep_escaped)
             tal = _merge(lt, ut, nu + 1)
         rays += tal.rays
         out.append(solve_balance(tal, emitted, nu))
+        if keep_escaped:
+            leaving.append(tal.leaving)
         if bare is not None:
-            bt = shoot(bare, lamp_rays(bare, n_lamp, shifts[r]), len(bare.unit_tri) + 1)
-            bare_out.append(solve_balance(bt, emitted, len(bare.unit_tri)).escaped)
+            nb = len(bare.unit_tri)
+            bt = shoot(bare, lamp_rays(bare, n_lamp, shifts[r]), nb + 1)
+            if nb and n_unit:  # a lamp that reflects its own light (a spiral's inner turns)
+                e0 = solve_balance(bt, emitted, nb).out_flux
+                bt = _merge(bt, shoot(bare, unit_rays(bare, unit_counts(e0, n_unit), shifts[r, :4]), nb + 1), nb + 1)
+            bare_out.append(solve_balance(bt, emitted, nb).escaped)
             rays += bt.rays
-    return out, bare_out, rays
+    b_rep = np.stack([b.out_flux for b in out]) / geo.areas[geo.unit_tri][None, :] if nu else np.zeros((replicates, 0))
+    esc = np.array([b.escaped for b in out])
+    return FluxBalance(tuple(out), np.array(bare_out) if bare is not None else esc, b_rep, rays, tuple(leaving))
 
 
 def _merge(a: Tallies, b: Tallies, n_sources: int) -> Tallies:
@@ -612,8 +678,14 @@ def _merge(a: Tallies, b: Tallies, n_sources: int) -> Tallies:
     esc = np.where(np.arange(n_sources) == 0, a.escaped, b.escaped)
     ab = np.where((np.arange(n_sources) == 0)[:, None], a.absorbed, b.absorbed)
     tr = np.where(np.arange(n_sources) == 0, a.truncated, b.truncated)
+    leaving = None
+    if a.leaving is not None and b.leaving is not None:
+        la, lb = a.leaving, b.leaving
+        sa, sb = la.source == 0, lb.source > 0
+        leaving = Leaving(*(np.concatenate([getattr(la, f)[sa], getattr(lb, f)[sb]])
+                            for f in ("origin", "direction", "source", "fraction")))
     return Tallies(np.concatenate([a.dest[ka], b.dest[kb]]), np.concatenate([a.src[ka], b.src[kb]]),
-                   np.concatenate([a.frac[ka], b.frac[kb]]), esc, ab, tr, a.rays + b.rays)
+                   np.concatenate([a.frac[ka], b.frac[kb]]), esc, ab, tr, a.rays + b.rays, leaving)
 
 
 def _se(x) -> float:
@@ -623,86 +695,118 @@ def _se(x) -> float:
 
 PILOT_RESOLUTION = 24
 PILOT_LAMP_RAYS = 1 << 12
+PILOT_UNIT_RAYS = 4
 PILOT_DIRECTIONS = 48
 TOLERANCE_SHARE = 0.7  # of the tolerance, for the estimate the pilot extrapolates (the rest: its spread)
 RESOLUTION_RANGE = (16, 512)
 LAMP_RAYS_RANGE = (1 << 12, 1 << 21)
+UNIT_RAYS_RANGE = (4, 64)
+DIM_FACTOR = 4  # the first look at every direction is at resolution // DIM_FACTOR (1 / 16 of the pixels)
+DIM_SHARE = 0.01  # a direction below this x I_max in that look may keep it (intensity_table)
+
+
+class Settings(NamedTuple):
+    resolution: int
+    lamp_rays: int
+    unit_rays: int
+    pilot: dict  # what the pilot measured (relative to I_max; LOR's relative standard error)
+
+
+def _fibonacci(k: int) -> np.ndarray:
+    i = np.arange(k) + 0.5
+    z = 1.0 - 2.0 * i / k
+    ph = np.pi * (1.0 + math.sqrt(5.0)) * i
+    return np.stack([np.sqrt(1 - z * z) * np.cos(ph), np.sqrt(1 - z * z) * np.sin(ph), z], 1)
 
 
 def choose_settings(geo: Geometry, bare: Geometry | None, emitted: float, tolerance: float, replicates: int,
-                    unit_rays_n: int) -> tuple[int, int]:
-    """(resolution, lamp rays per replicate) for a target relative error: a pilot at resolution
-    PILOT_RESOLUTION on PILOT_DIRECTIONS directions (a spherical Fibonacci set) and PILOT_LAMP_RAYS
-    rays, extrapolated with the pixel error's h^1.5 (photometry.md) and the rays' 1 / sqrt(N) (the
-    Monte Carlo rate; the low-discrepancy rays converge faster, so this errs on the safe side)."""
+                    unit_rays_n: int) -> Settings:
+    """Resolution, lamp rays and unit rays per replicate for a target relative error: a pilot at
+    resolution PILOT_RESOLUTION on PILOT_DIRECTIONS directions (a spherical Fibonacci set) with
+    PILOT_LAMP_RAYS lamp and PILOT_UNIT_RAYS unit rays. The table's error has two parts, each given
+    half the target's square: the pixels' (extrapolated as h^1.5, photometry.md) and the
+    replicates' spread of B (as 1 / sqrt(rays), the Monte Carlo rate; the low-discrepancy rays
+    converge faster, so this errs on the safe side); the lamp rays also meet the target on the LOR."""
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and 0 < tolerance < 1):
         raise SolverError(f"tolerance must be a relative error between 0 and 1, got {tolerance!r}")
-    k = np.arange(PILOT_DIRECTIONS) + 0.5
-    z = 1.0 - 2.0 * k / PILOT_DIRECTIONS
-    ph = np.pi * (1.0 + math.sqrt(5.0)) * k
-    dirs = np.stack([np.sqrt(1 - z * z) * np.cos(ph), np.sqrt(1 - z * z) * np.sin(ph), z], 1)
-    bals, bare_esc, _ = _forward(geo, emitted, PILOT_LAMP_RAYS, max(4, unit_rays_n // 4), replicates, bare)
-    b_rep = np.stack([b.out_flux for b in bals]) / geo.areas[geo.unit_tri][None, :] if len(geo.unit_tri) \
-        else np.zeros((replicates, 0))
-    table, err, _ = _table(geo, dirs, PILOT_RESOLUTION, b_rep, None)
+    fb = flux_balance(geo, emitted, PILOT_LAMP_RAYS, PILOT_UNIT_RAYS, replicates, bare)
+    tab = intensity_table(geo, _fibonacci(PILOT_DIRECTIONS), PILOT_RESOLUTION, fb.radiosity, dim_check=False)
+    peak = max(float(tab.intensity.max()), 1e-300)
     target = TOLERANCE_SHARE * tolerance
-    rel = float(np.sqrt((err ** 2).mean()) / max(table.max(), 1e-300))
-    n = PILOT_RESOLUTION * (rel / target) ** (2.0 / 3.0)
-    esc = np.array([b.escaped for b in bals])
-    lor = esc / (np.array(bare_esc) if bare is not None else esc)
-    lor_rel = _se(esc / esc.mean()) if bare is None else _se(lor / lor.mean())
-    rays = PILOT_LAMP_RAYS * (lor_rel / target) ** 2 if math.isfinite(lor_rel) else LAMP_RAYS_RANGE[0]
-    return (int(np.clip(math.ceil(n), *RESOLUTION_RANGE)), int(np.clip(2 ** math.ceil(math.log2(max(rays, 1))),
-                                                                     *LAMP_RAYS_RANGE)))
+    pix = float(np.sqrt((tab.pixel_error ** 2).mean()) / peak)
+    b_part = float(np.sqrt((tab.b_error ** 2).mean()) / peak)
+    n = PILOT_RESOLUTION * (pix / (target / math.sqrt(2.0))) ** (2.0 / 3.0)
+    lor = fb.lor
+    lor_rel = _se(lor / lor.mean()) if bare is not None else _se(fb.escaped / fb.escaped.mean())
+    scale = max((b_part / (target / math.sqrt(2.0))) ** 2, (lor_rel / target) ** 2 if math.isfinite(lor_rel) else 0.0)
+    rays = int(np.clip(2 ** math.ceil(math.log2(max(PILOT_LAMP_RAYS * scale, 1))), *LAMP_RAYS_RANGE))
+    units = int(np.clip(round(PILOT_UNIT_RAYS * rays / PILOT_LAMP_RAYS), *UNIT_RAYS_RANGE)) if unit_rays_n else 0
+    return Settings(int(np.clip(math.ceil(n), *RESOLUTION_RANGE)), rays, units,
+                    {"pixel_error": pix, "b_error": b_part, "lor_relative_se": lor_rel,
+                     "resolution": PILOT_RESOLUTION, "lamp_rays": PILOT_LAMP_RAYS, "unit_rays": PILOT_UNIT_RAYS,
+                     "directions": PILOT_DIRECTIONS})
+
+
+def luminaire_geometry(lum: Luminaire) -> tuple[Geometry, Geometry | None]:
+    """The luminaire's Geometry and its bare lamps' (None when it is only lamps)."""
+    lamps = [p for p in lum.parts if p.exitance > 0]
+    return assemble(lum.parts), (assemble(lamps) if len(lamps) < len(lum.parts) else None)
 
 
 def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: float = 2.5, resolution: int = 48,
                    lamp_rays_n: int = 1 << 16, unit_rays_n: int = 16, replicates: int = 4,
-                   lobe_nodes_n: tuple | None = None, directions=None, tolerance: float | None = None) -> OpticsResult:
+                   lobe_nodes_n: tuple | None = None, directions=None, tolerance: float | None = None,
+                   dim_check: bool = True) -> OpticsResult:
     """The intensity table I(C, gamma) (Type C, photometry.py's convention), the luminaire's flux out
     and LOR with their error estimates (module docstring). resolution: pixels across the
     luminaire's bounding diameter; lamp_rays_n per replicate; unit_rays_n per diffuse unit and
     replicate; lobe_nodes_n (radial, azimuthal) of the first semi-specular split per path, or
     None: one low-discrepancy lobe direction per pixel and bounce. tolerance (a relative error,
-    e.g. 0.01): resolution and lamp rays chosen by a pilot (choose_settings) instead."""
+    e.g. 0.01): resolution and rays chosen by a pilot (choose_settings) instead. dim_check: skip
+    the directions a coarse look finds dim (intensity_table)."""
     _check_settings(resolution, lamp_rays_n, unit_rays_n, replicates)
     nc, ng = check_steps(c_step_deg, gamma_step_deg, "none")
     ng += 1
     t0 = time.perf_counter()
-    geo = assemble(lum.parts)
-    lamps = [p for p in lum.parts if p.exitance > 0]
-    bare = assemble(lamps) if len(lamps) < len(lum.parts) else None
+    geo, bare = luminaire_geometry(lum)
     emitted = lum.lamp_flux
+    decisions = {}
     if tolerance is not None:
-        resolution, lamp_rays_n = choose_settings(geo, bare, emitted, tolerance, replicates, unit_rays_n)
+        chosen = choose_settings(geo, bare, emitted, tolerance, replicates, unit_rays_n)
+        resolution, lamp_rays_n, unit_rays_n = chosen.resolution, chosen.lamp_rays, chosen.unit_rays
+        decisions["settings"] = (f"resolution {resolution}, {lamp_rays_n} lamp rays and {unit_rays_n} per unit "
+                                 f"for tolerance {tolerance:g} (a pilot: {chosen.pilot})")
     t1 = time.perf_counter()
-    bals, bare_esc, frays = _forward(geo, emitted, lamp_rays_n, unit_rays_n, replicates, bare)
+    fb = flux_balance(geo, emitted, lamp_rays_n, unit_rays_n, replicates, bare)
     t2 = time.perf_counter()
-    esc = np.array([b.escaped for b in bals])
-    bare_esc = np.array(bare_esc) if bare is not None else esc
-    lors = esc / bare_esc
     c_deg, g_deg = np.arange(nc) * c_step_deg, np.arange(ng) * gamma_step_deg
     cc, gg = np.meshgrid(c_deg, g_deg, indexing="ij")
     dirs = type_c_direction(cc.ravel(), gg.ravel()) if directions is None else directions
-    b_rep = np.stack([b.out_flux for b in bals]) / geo.areas[geo.unit_tri][None, :] if len(geo.unit_tri) \
-        else np.zeros((replicates, 0))
-    table, err, vrays = _table(geo, dirs, resolution, b_rep, lobe_nodes_n)
+    tab = intensity_table(geo, dirs, resolution, fb.radiosity, lobe_nodes_n, dim_check)
+    decisions.update(tab.decisions)
     t3 = time.perf_counter()
-    inten = table.reshape(nc, ng) if directions is None else table
-    ierr = err.reshape(nc, ng) if directions is None else err
+    return _result(fb, tab, geo, emitted, c_deg, g_deg, (nc, ng) if directions is None else None, decisions,
+                   rays={"forward": fb.rays, "views": tab.rays},
+                   seconds={"build": t1 - t0, "forward": t2 - t1, "views": t3 - t2, "total": t3 - t0},
+                   settings={"resolution": resolution, "lamp_rays": lamp_rays_n, "unit_rays": unit_rays_n,
+                             "replicates": replicates, "lobe_nodes": list(lobe_nodes_n or ()), "c_step": c_step_deg,
+                             "gamma_step": gamma_step_deg, "tolerance": tolerance})
+
+
+def _result(fb: FluxBalance, tab, geo, emitted, c_deg, g_deg, shape, decisions, **extra) -> OpticsResult:
+    inten = tab.intensity.reshape(shape) if shape else tab.intensity
+    ierr = tab.error.reshape(shape) if shape else tab.error
     imax = float(inten.max())
-    mean_abs = np.mean([b.absorbed for b in bals], axis=0)
+    esc, lors, bals = fb.escaped, fb.lor, fb.balances
     res = OpticsResult(
         c_deg, g_deg, inten, ierr, float(np.sqrt((ierr ** 2).mean()) / imax) if imax > 0 else 0.0, imax,
-        emitted, float(esc.mean()), _se(esc), flux_integral(g_deg, inten) if directions is None else float("nan"),
-        float(bare_esc.mean()), float(lors.mean()), _se(lors),
-        {n: float(a) for n, a in zip(geo.names, mean_abs)}, float(np.mean([b.truncated for b in bals])),
+        emitted, float(esc.mean()), _se(esc), flux_integral(g_deg, inten) if shape else float("nan"),
+        float(fb.bare_escaped.mean()), float(lors.mean()), _se(lors),
+        {n: float(a) for n, a in zip(geo.names, fb.absorbed)}, float(np.mean([b.truncated for b in bals])),
         float(np.mean([(b.emitted - b.escaped - b.absorbed.sum() - b.truncated) / b.emitted for b in bals])))
-    res.rays = {"forward": frays, "views": vrays}
-    res.seconds = {"build": t1 - t0, "forward": t2 - t1, "views": t3 - t2, "total": t3 - t0}
-    res.settings = {"resolution": resolution, "lamp_rays": lamp_rays_n, "unit_rays": unit_rays_n,
-                    "replicates": replicates, "lobe_nodes": list(lobe_nodes_n or ()), "c_step": c_step_deg,
-                    "gamma_step": gamma_step_deg, "tolerance": tolerance}
+    res.decisions = decisions
+    for k, v in extra.items():
+        setattr(res, k, v)
     return res
 
 
@@ -713,27 +817,79 @@ def _check_settings(resolution, lamp_rays_n, unit_rays_n, replicates) -> None:
             raise SolverError(f"{name} must be an integer >= {lo}, got {v!r}")
 
 
-def _table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, lobe_n):
-    """Intensity per direction (D,), its error estimate (pixel halves combined with the spread of
-    the replicates' B) and the rays traced."""
+@dataclass(frozen=True)
+class Table:
+    """Intensity per direction (D,) with its error's two parts: the pixels' (the view's two
+    checkerboard halves) and the diffuse units' (the spread of the replicates' B)."""
+
+    intensity: np.ndarray
+    pixel_error: np.ndarray
+    b_error: np.ndarray
+    rays: int
+    decisions: dict
+
+    @property
+    def error(self) -> np.ndarray:
+        return np.sqrt(self.pixel_error ** 2 + self.b_error ** 2)
+
+
+def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, lobe_n=None,
+                    dim_check: bool = True) -> Table:
+    """The intensity toward each direction (module docstring, 2.): each distinct direction once (a
+    table's poles repeat in every C plane). dim_check: first a look at every direction at
+    resolution n // DIM_FACTOR; a direction whose intensity there is below DIM_SHARE x the look's
+    I_max and whose error estimate is below half the error expected of the views at n (the look's
+    RMS error scaled as N^-1.5: photometry.md) keeps the look's value and estimate (a downlight
+    above its horizon), the others are viewed at n. The kept directions raise the table's RMS
+    error by at most sqrt(1 + 1/4) (12 %) over viewing them all at n."""
     rule = None if not lobe_n or min(lobe_n) < 1 else (lambda spread: lobe_quadrature(spread, lobe_n[0], lobe_n[1]))
+    udirs, inverse = np.unique(np.round(np.asarray(dirs, dtype=np.float64), 12), axis=0, return_inverse=True)
+    inverse = np.asarray(inverse).ravel()
+    index = np.arange(len(udirs))
+    rays, dec = 0, {"directions": int(len(dirs)), "distinct_directions": int(len(udirs))}
+    emit = np.zeros((len(udirs), 2))
+    diff = np.zeros((len(udirs), 2, len(b_rep)))
+    todo = np.ones(len(udirs), dtype=bool)
+    coarse = n // DIM_FACTOR
+    if dim_check and coarse >= 4:
+        emit, diff, rays = _views(geo, udirs, coarse, b_rep, rule, index)
+        inten, err = _halves(emit, diff)
+        expected = float(np.sqrt(np.mean(err ** 2))) * DIM_FACTOR ** -1.5
+        todo = (inten > DIM_SHARE * max(float(inten.max()), 1e-300)) | (2.0 * err > expected)
+        dec["dim_directions"] = (f"{int((~todo).sum())} of {len(udirs)} kept from a look at resolution {coarse}: "
+                                 f"intensity below {DIM_SHARE:.0%} of I_max and error below half the expected "
+                                 f"{expected:.3g} at {n}")
+    if todo.any():
+        emit[todo], diff[todo], r = _views(geo, udirs[todo], n, b_rep, rule, index[todo])
+        rays += r
+    halves = emit + diff.mean(2)  # (D, 2)
+    pixel_err = HALVES_FACTOR * np.abs(halves[:, 0] - halves[:, 1])
+    rep = diff.sum(1)  # (D, R)
+    b_err = rep.std(1, ddof=1) / math.sqrt(rep.shape[1]) if rep.shape[1] > 1 else np.zeros(len(udirs))
+    return Table(halves.sum(1)[inverse], pixel_err[inverse], b_err[inverse], rays, dec)
+
+
+def _halves(emit, diff):
+    """(intensity, error) from the halves' sums: the pixel part and the replicates' B part."""
+    halves = emit + diff.mean(2)
+    rep = diff.sum(1)
+    b_err = rep.std(1, ddof=1) / math.sqrt(rep.shape[1]) if rep.shape[1] > 1 else np.zeros(len(emit))
+    return halves.sum(1), np.sqrt((HALVES_FACTOR * (halves[:, 0] - halves[:, 1])) ** 2 + b_err ** 2)
+
+
+def _views(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, rule, index: np.ndarray):
+    """(emission (D, 2), diffuse units (D, 2, R) per checkerboard half, rays) of the views of
+    `dirs` at resolution n; index: each view's own index (its grid's offset)."""
     emit = np.zeros((len(dirs), 2))
     diff = np.zeros((len(dirs), 2, len(b_rep)))
     rays = 0
-    per_view = max(1, int(n * n * 1.3))
-    step = max(1, VIEW_RAYS // per_view)
+    step = max(1, VIEW_RAYS // max(1, int(n * n * 1.3)))
     for s in range(0, len(dirs), step):
         dd = dirs[s:s + step]
-        vr = view_rays(geo, dd, n, s)
-        vs = trace_views(geo, vr, len(dd), rule)
+        vs = trace_views(geo, view_rays(geo, dd, n, index[s:s + step]), len(dd), rule)
         rays += vs.rays
         emit[s:s + len(dd)] = vs.emit
         for r in range(len(b_rep)):
             diff[s:s + len(dd), :, r] = np.bincount(vs.vh, weights=vs.weight * b_rep[r][vs.unit],
                                                     minlength=2 * len(dd)).reshape(-1, 2)
-    halves = emit + diff.mean(2)  # (D, 2)
-    total = halves.sum(1)
-    pixel_err = HALVES_FACTOR * np.abs(halves[:, 0] - halves[:, 1])
-    rep = diff.sum(1)  # (D, R)
-    b_err = rep.std(1, ddof=1) / math.sqrt(rep.shape[1]) if rep.shape[1] > 1 else np.zeros(len(dirs))
-    return total, np.sqrt(pixel_err ** 2 + b_err ** 2), rays
+    return emit, diff, rays
