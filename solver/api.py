@@ -53,7 +53,7 @@ from .formats.lightmap import bake_lightmap
 from .formats.meshio import format_rows, atomic_write, result_csv_text
 from .formats.scenefile import read_scene_file
 from .formfactors.context import build_context
-from .solves import direct, escape as escape_mod, farfield, photometry as photometry_mod, radiosity
+from .solves import direct, escape as escape_mod, farfield, optics_photometry, photometry as photometry_mod, radiosity
 from .solves.direct import IrradianceResult
 from .solves.escape import EscapeResult
 from .solves.photometry import DistanceResult, PhotometryResult
@@ -567,6 +567,9 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
     output (the scene's own definition)."""
     t0 = time.perf_counter()
     info = info or (lambda text: None)
+    if scene.has_optics:  # mirrors and covers: the luminaire optics (solves/optics_photometry.py)
+        return (yield from _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry,
+                                                    tolerance, info, t0))
     sres = yield from relay(radiosity.scene_steps(scene, settings, workers),
                             lambda stage, done, total: ("scene", done, total))
     info(f"scene: escaped {sres.escaped_flux:.5g} {scene.flux_unit} of {sres.emitted_flux:.5g}, "
@@ -580,6 +583,20 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
     bare = sres.escaped_flux / sres.light_output_ratio if sres.light_output_ratio > 0 else 0.0
     lor = result.flux_out / bare if bare > 0 else 0.0
     return Photometry(result, result.flux_emitted, scene.flux_unit, None, None, sres, lor,
+                      _downward(result), time.perf_counter() - t0)
+
+
+def _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry, tolerance, info, t0):
+    """scene_photometry_steps for a luminaire with mirrors or covers: the optics solve's table, flux
+    out and LOR (forward balance over the bare lamps'); no scene solve (Photometry.scene None)."""
+    yield "photometry", 0, 1
+    result, opt = optics_photometry.luminaire_photometry(scene, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg,
+                                       resolution=resolution, symmetry=symmetry, tolerance=tolerance)
+    info(f"luminaire optics: flux out {opt.flux_out:.5g} {scene.flux_unit} of {opt.flux_emitted:.5g}, light "
+         f"output ratio {opt.lor:.4f} +- {opt.lor_se:.2g}, table RMS error {opt.rms_error:.2%} of I_max "
+         f"(resolution {opt.settings['resolution']}, {opt.seconds['total']:.1f} s)")
+    yield "photometry", 1, 1
+    return Photometry(result, result.flux_emitted, scene.flux_unit, None, None, None, opt.lor,
                       _downward(result), time.perf_counter() - t0)
 
 

@@ -42,6 +42,7 @@ from ..core.errors import SolverError
 from ..core.materials import Material, lobe_directions, lobe_nodes, lobe_quadrature, \
     material_from_keys, reflect, tangent_basis
 from ..core.mesh import Mesh, triangle_geometry
+from ..core.scene import emitted_flux
 from ..formats.meshio import read_mesh
 from ..formfactors.raycast import build_bvh, cast
 from ..formfactors.views import tangent_frames
@@ -109,6 +110,19 @@ def read_luminaire(path) -> Luminaire:
     if not any(p.exitance > 0 for p in parts):
         raise SolverError(f"{path}: no emitter")
     return Luminaire(tuple(parts), "W" if units == {"W"} else "lm")
+
+
+def luminaire_of(scene, objects=None) -> Luminaire:
+    """The Luminaire of a scene's objects (indices; None: all of them): each with its material,
+    the emitters at their exitance (flux / area, front side)."""
+    objs = scene.objects if objects is None else [scene.objects[k] for k in objects]
+    parts = []
+    for o in objs:
+        exitance = 0.0
+        if o.role == "emitter":
+            exitance = emitted_flux(o) / float(triangle_geometry(o.mesh.corners)[2].sum())
+        parts.append(Part(o.name, o.mesh, o.material, exitance))
+    return Luminaire(tuple(parts), scene.flux_unit)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -323,7 +337,8 @@ class Tallies:
     absorbed: np.ndarray  # (S, parts)
     truncated: np.ndarray  # (S,)
     rays: int
-    leaving: "Leaving | None" = None  # the escaping rays themselves (shoot(keep_escaped=True))
+    leaving: "Leaving | None" = None  # the escaping rays themselves (shoot(detail=True))
+    incident: tuple | None = None  # (triangle * 2 + front, source, fraction) of every arrival (detail)
 
 
 @dataclass(frozen=True)
@@ -348,14 +363,14 @@ def _choose(s: SurfaceHit, u):
     return u < s.rho_s / np.where(c > 0, c, 1.0), c
 
 
-def shoot(geo: Geometry, rays: Rays, n_sources: int, keep_escaped: bool = False) -> Tallies:
-    """Follow the rays (module docstring, 1.) and tally where their flux goes; keep_escaped: the
-    escaping rays too (Tallies.leaving)."""
+def shoot(geo: Geometry, rays: Rays, n_sources: int, detail: bool = False) -> Tallies:
+    """Follow the rays (module docstring, 1.) and tally where their flux goes; detail: the escaping
+    rays too (Tallies.leaving) and what arrives on each triangle side (Tallies.incident)."""
     o, d, w, src, skip = rays.origin, rays.direction, rays.weight, rays.source, rays.skip
     npart = len(geo.materials)
     esc = np.zeros(n_sources)
     ab = np.zeros(n_sources * npart)
-    dep, gone = [], []
+    dep, gone, inc = [], [], []
     total = 0
     ids = np.arange(len(o))
     for bounce in range(MAX_BOUNCES + 1):
@@ -365,13 +380,15 @@ def shoot(geo: Geometry, rays: Rays, n_sources: int, keep_escaped: bool = False)
         h = cast(geo.bvh, o, d, skip=skip)
         miss = ~h.hit
         esc += np.bincount(src[miss], weights=w[miss], minlength=n_sources)
-        if keep_escaped:
+        if detail:
             gone.append((o[miss], d[miss], src[miss], w[miss]))
         o, d, w, src, ids = o[h.hit], d[h.hit], w[h.hit], src[h.hit], ids[h.hit]
         t = h.triangle[h.hit]
         hh = type(h)(t, h.distance[h.hit], h.u[h.hit], h.v[h.hit])
         s = surface_at(geo, o, d, hh)
         side = s.front.astype(np.int64)
+        if detail:
+            inc.append((t * 2 + side, src, w))
         for unit, f in ((geo.unit[t, side], s.rho_d), (geo.unit[t, 1 - side], s.tau_d)):
             k = (unit >= 0) & (f > 0)
             dep.append((unit[k], src[k], w[k] * f[k]))
@@ -396,10 +413,15 @@ def shoot(geo: Geometry, rays: Rays, n_sources: int, keep_escaped: bool = False)
     srcs = np.concatenate([x[1] for x in dep]) if dep else np.zeros(0, dtype=np.int64)
     frac = np.concatenate([x[2] for x in dep]) if dep else np.zeros(0)
     tal = _aggregate(dest, srcs, frac, esc, ab.reshape(n_sources, npart), trunc, total, n_sources)
-    if not keep_escaped:
+    if not detail:
         return tal
     cat = [np.concatenate([g[k] for g in gone]) if gone else np.zeros((0, 3) if k < 2 else 0) for k in range(4)]
-    return replace(tal, leaving=Leaving(cat[0], cat[1], cat[2].astype(np.int64), cat[3]))
+    key, sr, fr = (np.concatenate([x[k] for x in inc]) if inc else np.zeros(0, dtype=np.int64) for k in range(3))
+    n_dest = 2 * len(geo.areas)
+    if len(key):
+        uk, iv = np.unique(sr * n_dest + key, return_inverse=True)
+        key, sr, fr = uk % n_dest, uk // n_dest, np.bincount(np.asarray(iv).ravel(), weights=fr)
+    return replace(tal, leaving=Leaving(cat[0], cat[1], cat[2].astype(np.int64), cat[3]), incident=(key, sr, fr))
 
 
 def _aggregate(dest, src, frac, esc, ab, trunc, total, n_sources) -> Tallies:
@@ -623,7 +645,8 @@ class FluxBalance:
     bare_escaped: np.ndarray  # (R,)
     radiosity: np.ndarray  # (R, U) B = out-flux / area per unit
     rays: int
-    leaving: tuple = ()  # Leaving per replicate (keep_escaped)
+    leaving: tuple = ()  # Leaving per replicate (detail)
+    incident: tuple = ()  # (T, 2) flux arriving on each triangle's back [:, 0] and front [:, 1] (detail)
 
     @property
     def escaped(self) -> np.ndarray:
@@ -640,25 +663,28 @@ class FluxBalance:
 
 
 def flux_balance(geo: Geometry, emitted: float, n_lamp: int, n_unit: int, replicates: int, bare: Geometry | None,
-                 keep_escaped: bool = False) -> FluxBalance:
+                 detail: bool = False) -> FluxBalance:
     """Per replicate: the balance of the luminaire and, with `bare`, the bare lamp's escaped flux,
     each replicate its own shifted low-discrepancy set (shifts from the R_5 sequence). The units'
     rays are shared by the out-flux of a first solve with each unit's transfers guessed from the
     lamp's (the lamp rays' deposits alone: E0)."""
     nu = len(geo.unit_tri)
     shifts = rd_points(replicates, 5, None, start=1)
-    out, bare_out, leaving, rays = [], [], [], 0
+    out, bare_out, leaving, incident, rays = [], [], [], [], 0
     for r in range(replicates):
-        lt = shoot(geo, lamp_rays(geo, n_lamp, shifts[r]), nu + 1, keep_escaped)
+        lt = shoot(geo, lamp_rays(geo, n_lamp, shifts[r]), nu + 1, detail)
         tal = lt
         if nu and n_unit:
             e0 = solve_balance(lt, emitted, nu).out_flux
-            ut = shoot(geo, unit_rays(geo, unit_counts(e0, n_unit), shifts[r, :4]), nu + 1, keep_escaped)
+            ut = shoot(geo, unit_rays(geo, unit_counts(e0, n_unit), shifts[r, :4]), nu + 1, detail)
             tal = _merge(lt, ut, nu + 1)
         rays += tal.rays
         out.append(solve_balance(tal, emitted, nu))
-        if keep_escaped:
+        if detail:
             leaving.append(tal.leaving)
+            key, src, frac = tal.incident
+            flux = frac * np.concatenate([[emitted], out[-1].out_flux])[src]
+            incident.append(np.bincount(key, weights=flux, minlength=2 * len(geo.areas)).reshape(-1, 2))
         if bare is not None:
             nb = len(bare.unit_tri)
             bt = shoot(bare, lamp_rays(bare, n_lamp, shifts[r]), nb + 1)
@@ -669,7 +695,8 @@ def flux_balance(geo: Geometry, emitted: float, n_lamp: int, n_unit: int, replic
             rays += bt.rays
     b_rep = np.stack([b.out_flux for b in out]) / geo.areas[geo.unit_tri][None, :] if nu else np.zeros((replicates, 0))
     esc = np.array([b.escaped for b in out])
-    return FluxBalance(tuple(out), np.array(bare_out) if bare is not None else esc, b_rep, rays, tuple(leaving))
+    return FluxBalance(tuple(out), np.array(bare_out) if bare is not None else esc, b_rep, rays, tuple(leaving),
+                       tuple(incident))
 
 
 def _merge(a: Tallies, b: Tallies, n_sources: int) -> Tallies:
@@ -678,14 +705,17 @@ def _merge(a: Tallies, b: Tallies, n_sources: int) -> Tallies:
     esc = np.where(np.arange(n_sources) == 0, a.escaped, b.escaped)
     ab = np.where((np.arange(n_sources) == 0)[:, None], a.absorbed, b.absorbed)
     tr = np.where(np.arange(n_sources) == 0, a.truncated, b.truncated)
-    leaving = None
+    leaving, incident = None, None
+    if a.incident is not None and b.incident is not None:
+        ia, ib = a.incident, b.incident
+        incident = tuple(np.concatenate([x[ia[1] == 0], y[ib[1] > 0]]) for x, y in zip(ia, ib))
     if a.leaving is not None and b.leaving is not None:
         la, lb = a.leaving, b.leaving
         sa, sb = la.source == 0, lb.source > 0
         leaving = Leaving(*(np.concatenate([getattr(la, f)[sa], getattr(lb, f)[sb]])
                             for f in ("origin", "direction", "source", "fraction")))
     return Tallies(np.concatenate([a.dest[ka], b.dest[kb]]), np.concatenate([a.src[ka], b.src[kb]]),
-                   np.concatenate([a.frac[ka], b.frac[kb]]), esc, ab, tr, a.rays + b.rays, leaving)
+                   np.concatenate([a.frac[ka], b.frac[kb]]), esc, ab, tr, a.rays + b.rays, leaving, incident)
 
 
 def _se(x) -> float:

@@ -1,0 +1,94 @@
+"""The luminaire optics in the commands users run (issue 21, second stage): `photometry --scene`
+on a luminaire with a transmitting cover goes through the optics solve (solves/optics_photometry.py)
+and writes IES / LDT / the polar plot / the summary with its light output ratio.
+
+Reference: the lamp in a diffusely transmitting sphere, covered_sphere_efficiency (references/
+optics.py, a closed form of the globe's interreflection). Tolerance: the LOR's standard error over
+the replicates at 2^16 lamp rays x 4 replicates is below 1e-3 on this case (test_optics.py measures
+it: lor_se), 5 x that = 5e-3, plus 6e-4 for the icospheres' faceting (test_optics.py,
+test_lamp_in_transmitting_sphere). Leaving the transmitted path out gives LOR 0 (all is absorbed
+or reflected back in), far outside.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from references import closed_forms as cf
+from references import optics as ro
+from solver import api
+from solver.core.mesh import Mesh
+from solver.core.scene import Scene, SceneObject, SolveSettings
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _sphere(r, level, name):
+    v, t = cf.sphere_mesh(np.zeros(3), r, subdivisions=level)
+    return Mesh(np.asarray(v, float), np.asarray(t, np.int64), None, name)
+
+
+def _area(m):
+    c = m.corners
+    return float(0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1).sum())
+
+
+def _write_obj(path, mesh):
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.triangles]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _covered_scene(tau=0.5, rho=0.45):
+    lamp, globe = _sphere(0.02, 2, "Lamp"), _sphere(0.06, 3, "Globe")
+    objs = [SceneObject("Lamp", lamp, role="emitter", flux_lm=900.0),
+            SceneObject("Globe", globe, role="receiver", reflectance=rho, transmittance=tau)]
+    ref = ro.covered_sphere_efficiency(tau, rho, math.sqrt(_area(lamp)), math.sqrt(_area(globe)), 0.0)
+    return Scene(objects=objs), ref, (lamp, globe)
+
+
+def test_scene_photometry_goes_through_the_optics():
+    scene, ref, _ = _covered_scene()
+    run = api.scene_photometry(scene=scene, settings=SolveSettings(),
+                               c_step_deg=30.0, gamma_step_deg=15.0, resolution=16)
+    assert run.result.method == "optics"
+    assert abs(run.light_output_ratio - ref) < 5e-3 + 6e-4, (run.light_output_ratio, ref)
+    # the table's integral is the flux out a second way (views against forward rays): the sphere's
+    # intensity is near uniform, the 15 degree gamma quadrature and 16 px views good to ~2 %
+    assert abs(run.result.flux_out / (ref * 900.0) - 1) < 0.03, (run.result.flux_out, ref * 900.0)
+    assert run.scene is None
+
+
+def test_without_the_cover_nothing_gets_out():
+    # the same globe without its transmittance (an opaque diffuse shell): the optics path is not
+    # taken (a Lambertian scene), and the closed form says 0 leaves: the transmitted path matters
+    scene, ref, _ = _covered_scene(tau=0.0)
+    assert not scene.has_optics and ref == 0.0
+    assert _covered_scene()[1] > 0.8
+
+
+def test_photometry_command_writes_the_files(tmp_path):
+    _, ref, (lamp, globe) = _covered_scene()
+    _write_obj(tmp_path / "lamp.obj", lamp)
+    _write_obj(tmp_path / "globe.obj", globe)
+    (tmp_path / "s.toml").write_text(
+        'unit = "m"\n[[object]]\nname = "Lamp"\nmesh = "lamp.obj"\nrole = "emitter"\nflux_lm = 900\n'
+        '[[object]]\nname = "Globe"\nmesh = "globe.obj"\nrole = "receiver"\nreflectance = 0.45\n'
+        'transmittance = 0.5\n')
+    out = tmp_path / "g"
+    cmd = [sys.executable, "-m", "solver", "photometry", "--scene", str(tmp_path / "s.toml"), "--c-step", "30",
+           "--gamma-step", "15", "--resolution", "16", "--ies", str(out) + ".ies", "--ldt", str(out) + ".ldt",
+           "--png", str(out) + ".png", "--json", str(out) + ".json"]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    for ext in ("ies", "ldt", "png", "json"):
+        assert (tmp_path / f"g.{ext}").stat().st_size > 0
+    doc = json.loads((tmp_path / "g.json").read_text())
+    assert doc["method"] == "optics"
+    assert abs(doc["light_output_ratio"] - ref) < 5e-3 + 6e-4
