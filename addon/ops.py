@@ -69,6 +69,7 @@ class Inputs:
     out_dir: str | None            # None: write no files
     lightmap_size: int
     warnings: list = field(default_factory=list)
+    occluder_optics: list = field(default_factory=list)  # per occluder: scene_io.optics_keys_of
 
     # the first (in a direct solve: the only) emitter, as the files and summaries name it
     @property
@@ -195,7 +196,9 @@ def gather(context) -> Inputs:
             scene_io.reflectance_of(ob, warnings)
     for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
         item.file_stem = stem
-    scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections)
+    occ_optics = [scene_io.optics_keys_of(o) for o in occluders]
+    optics = any(occ_optics) or any(r.optics for r in recs)  # mirrors, covers: the scene solve's luminaires
+    scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections) or optics
     return Inputs(
         emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
         occluder_reflectances=[scene_io.reflectance_of(o) for o in occluders],
@@ -206,7 +209,7 @@ def gather(context) -> Inputs:
         colour={k: getattr(s, k) for k in ("scale_mode", "scale_min", "scale_max", "scale_type",
                                            "colour_map")},
         out_dir=output_dir(scene) if s.write_files else None,
-        lightmap_size=s.lightmap_size, warnings=warnings)
+        lightmap_size=s.lightmap_size, warnings=warnings, occluder_optics=occ_optics)
 
 
 def solver_scene(inp: Inputs):
@@ -222,10 +225,11 @@ def solver_scene(inp: Inputs):
         names.append(e.name)
     for r in inp.receivers:
         objs.append(solver.SceneObject(next(it), r.mesh, "receiver", reflectance=r.reflectance,
-                                       patch_size_m=r.patch_size_m))
+                                       patch_size_m=r.patch_size_m, **r.optics))
         names.append(r.name)
-    for mesh, name, rho in zip(inp.occluders, inp.occluder_names, inp.occluder_reflectances):
-        objs.append(solver.SceneObject(next(it), mesh, "occluder", reflectance=rho))
+    optics = inp.occluder_optics or [{}] * len(inp.occluders)
+    for mesh, name, rho, keys in zip(inp.occluders, inp.occluder_names, inp.occluder_reflectances, optics):
+        objs.append(solver.SceneObject(next(it), mesh, "occluder", reflectance=rho, **keys))
         names.append(name)
     grids = [solver.Grid(next(it), g.points, g.normals) for g in inp.grids]
     return solver.Scene(objs, grids), names

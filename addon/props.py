@@ -68,6 +68,22 @@ class HemiluxObjectProps(bpy.types.PropertyGroup):
     reflectance: FloatProperty(name="Reflectance value", default=0.5, min=0.0, max=0.99,
                                subtype="FACTOR", description="Diffuse reflectance (used with "
                                                              "Interreflections)")
+    # materials beyond Lambert (issue 21; scene_io.optics_keys_of, docs/blender.md)
+    optics_source: EnumProperty(
+        name="Optics", default="MATERIAL",
+        items=[("MATERIAL", "From Material", "Principled BSDF: Metallic with Roughness -> a mirror and its "
+                                             "spread, Transmission with Roughness -> regular or diffuse "
+                                             "transmittance (none for other shaders)"),
+               ("CUSTOM", "Custom", "The values set here (0: none)")])
+    specular: FloatProperty(name="Specular", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
+                            description="Mirror reflectance of the front side")
+    spread_deg: FloatProperty(name="Spread", default=0.0, min=0.0, max=45.0,
+                              description="Semi-specular lobe, standard deviation in degrees (0: a perfect mirror)")
+    transmittance: FloatProperty(name="Diffuse transmittance", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
+                                 description="Light leaving the far side diffusely (an opal cover)")
+    transmittance_regular: FloatProperty(name="Regular transmittance", default=0.0, min=0.0, max=1.0,
+                                         subtype="FACTOR",
+                                         description="Light passing straight through (a clear pane)")
     result_of: PointerProperty(name="Result of", type=bpy.types.Object,
                                description="On a result copy made by hemilux: the receiver it shows")
 

@@ -4,12 +4,14 @@ The only place that reads geometry from Blender; it contains no physics.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import solver
 from ..solver import SolverError
+from ..solver.core.materials import MAX_SPREAD_DEG
 from ..solver.core.mesh import DEGENERATE_REL, Mesh, triangle_geometry
 from . import compat
 
@@ -101,6 +103,7 @@ class ReceiverInput:
     local_from_world: np.ndarray   # (4, 4) world metres -> the receiver's local Blender units
     reflectance: float = 0.0
     file_stem: str = ""
+    optics: dict = field(default_factory=dict)  # material keys beyond reflectance (optics_keys_of)
 
 
 @dataclass
@@ -136,7 +139,8 @@ def receiver_input(ob, depsgraph, m_per_unit) -> ReceiverInput:
               and len(patches) == len(g.triangles)
               and g.topology == mesh_topology(ob.data))
     return ReceiverInput(ob.name, mesh, patches, size, on_own, g.topology, g.tri_polygon[tri],
-                         g.triangles[tri], g.local_from_world, reflectance_of(ob))
+                         g.triangles[tri], g.local_from_world, reflectance_of(ob),
+                         optics=optics_keys_of(ob))
 
 
 def solid(ob, depsgraph, m_per_unit, warnings) -> Mesh:
@@ -148,20 +152,95 @@ def solid(ob, depsgraph, m_per_unit, warnings) -> Mesh:
     return mesh
 
 
-def reflectance_of(ob, warnings=None) -> float:
-    """The object's diffuse reflectance: its own override, else the linear luminance of its first
-    material's base colour (compat.reflectance), clipped to the solver's [0, 0.99]."""
-    hx = ob.hemilux
-    if hx.reflectance_source == "CUSTOM":
-        return float(hx.reflectance)
+def _material(ob):
     mat = ob.active_material if ob.type in MESH_LIKE else None
     if mat is None and getattr(ob, "material_slots", None):
         mat = next((s.material for s in ob.material_slots if s.material is not None), None)
+    return mat
+
+
+def reflectance_of(ob, warnings=None) -> float:
+    """The object's diffuse reflectance: its own override, else the linear luminance of its first
+    material's base colour (compat.reflectance) times the share a Principled BSDF leaves diffuse
+    (principled_keys: 1 without Metallic or Transmission), clipped to the solver's [0, 0.99]."""
+    hx = ob.hemilux
+    if hx.reflectance_source == "CUSTOM":
+        return float(hx.reflectance)
+    mat = _material(ob)
     rho, colour = compat.reflectance(mat)
     if warnings is not None and not colour.exact:
         warnings.append(f"{ob.name}: reflectance {rho:.2f} from {colour.source} (a stand-in: "
                         f"set it by hand to be sure)")
-    return float(min(max(rho, 0.0), 0.99))
+    rho = float(min(max(rho, 0.0), 0.99))
+    p = principled_inputs(mat)
+    return rho if p is None else principled_keys(rho, *p).get("reflectance", rho)
+
+
+# Principled BSDF -> the solver's material keys (docs/blender.md, "Materials beyond Lambert")
+TRANSMISSION_SOCKETS = ("Transmission Weight", "Transmission")  # 4.0+ / 3.x
+CLEAR_ROUGHNESS = 0.1  # at or below: a clear pane (regular transmission); above: diffuse (opal)
+
+
+def principled_inputs(material):
+    """(metallic, roughness, transmission) of the Principled BSDF feeding the material's output,
+    or None (another shader, no nodes, no material). Unlinked socket values only (a texture
+    driving one is read at its socket's value)."""
+    if material is None or not compat.uses_nodes(material):
+        return None
+    shader = compat.surface_shader(material)
+    if shader is None or shader.bl_idname != "ShaderNodeBsdfPrincipled":
+        return None
+    trans = next((shader.inputs[k] for k in TRANSMISSION_SOCKETS if k in shader.inputs), None)
+    return (float(shader.inputs["Metallic"].default_value), float(shader.inputs["Roughness"].default_value),
+            float(trans.default_value) if trans is not None else 0.0)
+
+
+def spread_of_roughness(roughness: float) -> float:
+    """The semi-specular lobe's standard deviation (degrees) for a Principled Roughness r: GGX alpha
+    = r^2 (Burley 2012, "Physically-Based Shading at Disney", as Blender uses it); at small alpha
+    GGX and Beckmann agree (Walter et al. 2007), whose facet slopes have an RMS of alpha / sqrt(2)
+    per axis; the reflected direction turns twice the normal: sigma = 2 atan(alpha / sqrt(2))."""
+    alpha = float(roughness) ** 2
+    return math.degrees(2.0 * math.atan(alpha / math.sqrt(2.0)))
+
+
+def principled_keys(rho_base: float, metallic: float, roughness: float, transmission: float) -> dict:
+    """The material keys of a Principled BSDF whose base colour has luminance rho_base: the metallic
+    share m is a mirror (specular = m rho_base) with the spread of the roughness (spread_of_roughness;
+    rougher than materials.MAX_SPREAD_DEG: diffuse instead); of the rest, the transmission share t
+    transmits rho_base, straight through (transmittance_regular) up to CLEAR_ROUGHNESS, diffusely
+    (transmittance) above; the remainder (1 - m)(1 - t) rho_base is the diffuse reflectance. The
+    dielectric's specular coat and IOR are not mapped (set them by hand: the override)."""
+    m, t = min(max(metallic, 0.0), 1.0), min(max(transmission, 0.0), 1.0)
+    keys = {"reflectance": (1.0 - m) * (1.0 - t) * rho_base}
+    spread = spread_of_roughness(roughness)
+    if m > 0:
+        if spread <= MAX_SPREAD_DEG:
+            keys["specular"], keys["spread_deg"] = m * rho_base, round(spread, 4)
+        else:
+            keys["reflectance"] += m * rho_base
+    if t > 0 and m < 1:
+        key = "transmittance_regular" if roughness <= CLEAR_ROUGHNESS else "transmittance"
+        keys[key] = (1.0 - m) * t * rho_base
+    return keys
+
+
+def optics_keys_of(ob) -> dict:
+    """The object's material keys beyond `reflectance` (empty: a Lambertian surface, as before):
+    its own override (hemilux.optics_source CUSTOM), else its Principled BSDF's (principled_keys)."""
+    hx = ob.hemilux
+    if hx.optics_source == "CUSTOM":
+        keys = {"specular": hx.specular, "spread_deg": hx.spread_deg, "transmittance": hx.transmittance,
+                "transmittance_regular": hx.transmittance_regular}
+        return {k: float(v) for k, v in keys.items() if v > 0}
+    mat = _material(ob)
+    p = principled_inputs(mat)
+    if p is None:
+        return {}
+    rho = float(min(max(compat.reflectance(mat)[0], 0.0), 0.99))
+    keys = principled_keys(rho, *p)
+    keys.pop("reflectance")
+    return {k: v for k, v in keys.items() if v > 0 and not (k == "spread_deg" and "specular" not in keys)}
 
 
 def grid_input(ob, depsgraph, m_per_unit) -> GridInput:

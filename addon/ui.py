@@ -3,7 +3,7 @@ import bpy
 
 from .colour import format_value
 from .ops import role_objects
-from .scene_io import MESH_LIKE, reflectance_of
+from .scene_io import MESH_LIKE, optics_keys_of, reflectance_of
 
 
 class _Sidebar:
@@ -53,6 +53,7 @@ class VIEW3D_PT_hemilux(_Sidebar, bpy.types.Panel):
                         row.prop(hx, "reflectance", text="")
                     else:
                         row.label(text=f"{reflectance_of(ob):.2f}")
+                    _optics_rows(box, ob)
 
         if rt.running:
             layout.progress(factor=rt.progress, type="BAR", text=rt.status or "Computing")
@@ -61,6 +62,24 @@ class VIEW3D_PT_hemilux(_Sidebar, bpy.types.Panel):
             row = layout.row()
             row.scale_y = 1.5
             row.operator("hemilux.compute", icon="LIGHT_SUN")
+
+
+OPTICS_LABELS = {"specular": "specular", "spread_deg": "spread \u00b0", "transmittance": "diffuse trans.",
+                 "transmittance_regular": "regular trans."}
+
+
+def _optics_rows(box, ob):
+    """The material beyond Lambert: the values mapped from the Principled BSDF, or the override."""
+    hx = ob.hemilux
+    box.prop(hx, "optics_source", text="Optics")
+    if hx.optics_source == "CUSTOM":
+        col = box.column(align=True)
+        for key in OPTICS_LABELS:
+            col.prop(hx, key)
+        return
+    keys = optics_keys_of(ob)
+    box.label(text=", ".join(f"{OPTICS_LABELS[k]} {v:.3g}" for k, v in keys.items()) if keys
+              else "Lambertian (no mirror, no transmission)")
 
 
 class VIEW3D_PT_hemilux_settings(_Sidebar, bpy.types.Panel):

@@ -1,0 +1,87 @@
+"""Materials beyond Lambert in the add-on (issue 21): the Principled BSDF mapped onto the solver's
+material keys (scene_io.principled_keys), the per-object override, and the keys reaching the
+solver's Scene. The expected values are the mapping's formulas written out here (docs/blender.md,
+"Materials beyond Lambert"): base colour luminance (BT.709), GGX alpha = Roughness^2 (Burley 2012),
+spread = 2 atan(alpha / sqrt(2)) in degrees. Floats from Blender sockets are float32: abs 1e-6.
+A plain material (Metallic 0, Transmission 0) must map to no keys and the same reflectance as
+before, so its scenes stay Lambertian (bit for bit)."""
+import math
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from addon_scenes import square_over_desk  # noqa: E402
+
+GREY = (0.9, 0.9, 0.9)
+RHO = 0.9  # luminance of GREY
+
+
+def _principled(extension, name, metallic=0.0, roughness=0.5, transmission=0.0):
+    compat = extension.addon.compat
+    mat = compat.new_material(name, GREY)
+    p = compat.surface_shader(mat)
+    p.inputs["Metallic"].default_value = metallic
+    p.inputs["Roughness"].default_value = roughness
+    key = "Transmission Weight" if "Transmission Weight" in p.inputs else "Transmission"
+    p.inputs[key].default_value = transmission
+    return mat
+
+
+def _desk_with(extension, mat):
+    lamp, desk = square_over_desk(0.2, 0.5)
+    desk.data.materials.append(mat)
+    return lamp, desk
+
+
+def test_metal_maps_to_a_mirror_with_its_spread(extension):
+    _, desk = _desk_with(extension, _principled(extension, "Alu", metallic=1.0, roughness=0.2))
+    sio = extension.addon.scene_io
+    keys = sio.optics_keys_of(desk)
+    spread = math.degrees(2 * math.atan(0.2 ** 2 / math.sqrt(2)))
+    assert keys["specular"] == pytest.approx(RHO, abs=1e-6)
+    assert keys["spread_deg"] == pytest.approx(spread, abs=1e-3)
+    assert set(keys) == {"specular", "spread_deg"}
+    assert sio.reflectance_of(desk) == pytest.approx(0.0, abs=1e-6)  # nothing left diffuse
+
+
+def test_half_metal_splits_and_rough_metal_is_diffuse(extension):
+    sio = extension.addon.scene_io
+    keys = sio.principled_keys(0.8, 0.5, 0.3, 0.0)
+    assert keys["specular"] == pytest.approx(0.4) and keys["reflectance"] == pytest.approx(0.4)
+    rough = sio.principled_keys(0.8, 1.0, 0.95, 0.0)  # spread above 45 degrees: diffuse
+    assert "specular" not in rough and rough["reflectance"] == pytest.approx(0.8)
+
+
+def test_glass_and_opal(extension):
+    sio = extension.addon.scene_io
+    _, desk = _desk_with(extension, _principled(extension, "Glass", roughness=0.0, transmission=1.0))
+    assert sio.optics_keys_of(desk) == {"transmittance_regular": pytest.approx(RHO, abs=1e-6)}
+    assert sio.reflectance_of(desk) == pytest.approx(0.0, abs=1e-6)
+    opal = sio.principled_keys(0.9, 0.0, 0.5, 0.6)
+    assert opal["transmittance"] == pytest.approx(0.54) and opal["reflectance"] == pytest.approx(0.36)
+    assert "transmittance_regular" not in opal
+
+
+def test_plain_material_stays_lambertian(extension):
+    _, desk = _desk_with(extension, _principled(extension, "Paint", roughness=0.5))
+    sio = extension.addon.scene_io
+    assert sio.optics_keys_of(desk) == {}
+    assert sio.reflectance_of(desk) == extension.addon.compat.reflectance(desk.active_material)[0]
+    inp = extension.addon.ops.gather(bpy.context)
+    sc, _ = extension.addon.ops.solver_scene(inp)
+    assert not sc.has_optics and not inp.scene_solve
+
+
+def test_override_and_the_keys_reach_the_solver(extension):
+    _, desk = _desk_with(extension, _principled(extension, "Alu", metallic=1.0, roughness=0.2))
+    inp = extension.addon.ops.gather(bpy.context)
+    sc, _ = extension.addon.ops.solver_scene(inp)
+    d = next(o for o in sc.objects if o.name == "Desk")
+    assert d.specular == pytest.approx(RHO, abs=1e-6) and sc.has_optics and inp.scene_solve
+    hx = desk.hemilux
+    hx.optics_source, hx.specular, hx.spread_deg, hx.transmittance = "CUSTOM", 0.5, 2.0, 0.0
+    keys = extension.addon.scene_io.optics_keys_of(desk)
+    assert keys == {"specular": pytest.approx(0.5), "spread_deg": pytest.approx(2.0)}
+    hx.specular, hx.spread_deg = 0.0, 0.0
+    assert extension.addon.scene_io.optics_keys_of(desk) == {}
