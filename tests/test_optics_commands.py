@@ -92,3 +92,46 @@ def test_photometry_command_writes_the_files(tmp_path):
     doc = json.loads((tmp_path / "g.json").read_text())
     assert doc["method"] == "optics"
     assert abs(doc["light_output_ratio"] - ref) < 5e-3 + 6e-4
+
+
+def _tube_scene(specular=0.8, d=50.0, th=(0.0, 10.0, 25.0, 40.0), ph=(0.0, 30.0, 15.0, 60.0)):
+    """The mirror tube of test_optics.py (a Lambertian floor, L = 1, between four mirror walls) as a
+    scene: the floor an emitter (flux pi x area W), the walls occluders with `specular`; grid
+    points at distance d in the directions (theta, phi), facing the tube."""
+    from solver.core.scene import Grid
+    w, h = 0.1, 0.25
+    x = w / 2
+
+    def quad(name, a, b, c, e):
+        return Mesh(np.array([a, b, c, e], float), np.array([[0, 1, 2], [0, 2, 3]]), None, name)
+
+    floor = quad("Floor", [-x, -x, 0], [x, -x, 0], [x, x, 0], [-x, x, 0])
+    walls = [([-x, -x, 0], [-x, x, 0], [-x, x, h], [-x, -x, h]), ([x, -x, 0], [x, -x, h], [x, x, h], [x, x, 0]),
+             ([-x, -x, 0], [-x, -x, h], [x, -x, h], [x, -x, 0]), ([-x, x, 0], [x, x, 0], [x, x, h], [-x, x, h])]
+    objs = [SceneObject("Floor", floor, role="emitter", flux_w=math.pi * w * w)]
+    objs += [SceneObject(f"Wall{i}", quad(f"Wall{i}", *q), role="occluder", specular=specular or None)
+             for i, q in enumerate(walls)]
+    t, p = np.radians(th), np.radians(ph)
+    dirs = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], 1)
+    centre = np.array([0, 0, h])  # the opening: the far field's centre for these distances
+    grid = Grid("Far", centre + d * dirs, -dirs)
+    ref = np.array([ro.mirror_channel_intensity(a, b, w, h, 0.8, 0.8) for a, b in zip(t, p)]) / d ** 2
+    return Scene(objects=objs, grids=[grid]), ref
+
+
+def test_scene_grid_lit_through_mirrors():
+    """E on far grid points = I(direction) / d^2 (closed form). Tolerance 1 %: the far field's error
+    at a finite distance is set by the images' structure, not (size / d)^2: seen from d on the axis
+    the rays through the opening tilt by up to w / 2d and those that meet a wall (a share of about
+    2 h w / (d w) ... ) lose 1 - rho; measured 2.2 % low at d = 5 m, so d = 50 m (about 0.2 %); the
+    caps' cells (accuracy 0.001) 1e-3 (measured: 0.19 % at most). Without the mirrors' specular the images are missing:
+    20-60 % low (checked below)."""
+    scene, ref = _tube_scene()
+    res = api.scene(scene=scene, settings=SolveSettings(accuracy=0.001))
+    e = res.result.grids[0].e
+    np.testing.assert_allclose(e, ref, rtol=0.005)
+    est = res.result.decisions["luminaires"]["Floor"]["error_estimate"]
+    assert np.abs(e / ref - 1).max() <= 3 * est["max"] + 2e-3, (e / ref - 1, est)  # the estimate is honest
+    plain, _ = _tube_scene(specular=0.0)  # black walls: no images (and no optics: the stages alone)
+    e0 = api.scene(scene=plain, settings=SolveSettings(accuracy=0.005)).result.grids[0].e
+    assert (np.abs(e0[1:] / ref[1:] - 1) > 0.1).all(), (e0, ref)

@@ -11,6 +11,7 @@ from .direct import direct_stage
 from .exchange import exchange_stage
 from .gather import gather_stage
 from .lamp_side import lamp_side_stage
+from .luminaires import optical_scene_steps
 from .membership import membership_stage
 from .patches import patches_stage
 from .results import SceneResult, scene_result
@@ -38,6 +39,8 @@ def _scene_steps(scene, settings, workers, runner):
     t0 = time.perf_counter()
     settings = check_settings(settings or SolveSettings())
     validate_scene(scene)
+    if scene.has_optics:  # mirrors and covers: luminaires.py (a scene without them never goes there)
+        return (yield from optical_scene_steps(scene, settings, workers, runner, t0))
     s = patches_stage(scene, settings)  # 1. patches and result points
     d = yield from direct_stage(s, settings, workers, runner)  # 2. E_direct per emitter
     m = membership_stage(s, d, settings)  # 3. lamps that join the exchange; the first bounce
