@@ -388,7 +388,7 @@ def flux_out(scene, centre, radius, n, seed=2, chunk=1 << 21):
 
 
 def type_c(c_deg, g_deg):
-    """Type C directions (photometry.md: gamma 0 = nadir -z, C 0 = +x, C 90 = +y)."""
+    """Type C directions (docs/photometry.md: gamma 0 = nadir -z, C 0 = +x, C 90 = +y)."""
     c, g = np.radians(c_deg), np.radians(g_deg)
     return np.stack(np.broadcast_arrays(np.sin(g) * np.cos(c), np.sin(g) * np.sin(c), -np.cos(g)), -1)
 

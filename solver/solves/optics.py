@@ -754,7 +754,7 @@ def choose_settings(geo: Geometry, bare: Geometry | None, emitted: float, tolera
     """Resolution, lamp rays and unit rays per replicate for a target relative error: a pilot at
     resolution PILOT_RESOLUTION on PILOT_DIRECTIONS directions (a spherical Fibonacci set) with
     PILOT_LAMP_RAYS lamp and PILOT_UNIT_RAYS unit rays. The table's error has two parts, each given
-    half the target's square: the pixels' (extrapolated as h^1.5, photometry.md) and the
+    half the target's square: the pixels' (extrapolated as h^1.5, docs/photometry.md) and the
     replicates' spread of B (as 1 / sqrt(rays), the Monte Carlo rate; the low-discrepancy rays
     converge faster, so this errs on the safe side); the lamp rays also meet the target on the LOR."""
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and 0 < tolerance < 1):
@@ -869,7 +869,7 @@ def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, 
     table's poles repeat in every C plane). dim_check: first a look at every direction at
     resolution n // DIM_FACTOR; a direction whose intensity there is below DIM_SHARE x the look's
     I_max and whose error estimate is below half the error expected of the views at n (the look's
-    RMS error scaled as N^-1.5: photometry.md) keeps the look's value and estimate (a downlight
+    RMS error scaled as N^-1.5: docs/photometry.md) keeps the look's value and estimate (a downlight
     above its horizon), the others are viewed at n. The kept directions raise the table's RMS
     error by at most sqrt(1 + 1/4) (12 %) over viewing them all at n."""
     rule = None if not lobe_n or min(lobe_n) < 1 else (lambda spread: lobe_quadrature(spread, lobe_n[0], lobe_n[1]))

@@ -136,7 +136,7 @@ def relative_rms(light: PointLight, floor: float = 1e-3) -> tuple[float, float]:
 
 def resolution_for(pilot: PointLight, n0: int, target: float) -> int:
     """Cells across a cap for a relative RMS pixel error `target`, from a pilot at n0 (the pixel
-    error falls as N^-1.5 as the z-buffer's: photometry.md), within MIN_RESOLUTION..MAX_RESOLUTION."""
+    error falls as N^-1.5 as the z-buffer's: docs/photometry.md), within MIN_RESOLUTION..MAX_RESOLUTION."""
     rel, _ = relative_rms(PointLight(pilot.e, pilot.pixel_error, np.zeros_like(pilot.e), pilot.rays))
     if rel <= 0:
         return MIN_RESOLUTION
