@@ -135,3 +135,20 @@ def test_scene_grid_lit_through_mirrors():
     plain, _ = _tube_scene(specular=0.0)  # black walls: no images (and no optics: the stages alone)
     e0 = api.scene(scene=plain, settings=SolveSettings(accuracy=0.005)).result.grids[0].e
     assert (np.abs(e0[1:] / ref[1:] - 1) > 0.1).all(), (e0, ref)
+
+
+def test_a_mirror_in_no_luminaire_is_refused(tmp_path):
+    """A mirror on a wall far from every lamp: one error: line naming it, exit 2, nothing written."""
+    lamp = _sphere(0.02, 1, "Lamp")
+    _write_obj(tmp_path / "lamp.obj", lamp)
+    (tmp_path / "wall.obj").write_text("v 3 -1 -1\nv 3 1 -1\nv 3 1 1\nv 3 -1 1\nf 1 2 3\nf 1 3 4\n")
+    (tmp_path / "s.toml").write_text(
+        'unit = "m"\n[[object]]\nname = "Lamp"\nmesh = "lamp.obj"\nrole = "emitter"\nflux_lm = 900\n'
+        '[[object]]\nname = "Mirror"\nmesh = "wall.obj"\nrole = "receiver"\nspecular = 0.9\n')
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "solver", "scene", str(tmp_path / "s.toml"), "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "'Mirror'" in lines[0] and "luminaire" in lines[0], p.stderr
+    assert "Traceback" not in p.stderr and not out.exists()
