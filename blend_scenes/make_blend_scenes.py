@@ -14,6 +14,11 @@ stick_room.blend   a 3U stick CFL (900 lm) with its housing hanging in a 3 x 3 x
 luminaire.blend    the spiral CFL (900 lm) with its ballast (rho 0.5) in a conical reflector (rho 0.8),
                    no room: the energy balance's light output ratio; Interreflections on
                    (blend_scenes/luminaire/luminaire.toml, the same meshes)
+downlight.blend    the spiral CFL in a faceted aluminium paraboloid (specular 0.85, diffuse 0.05,
+                   spread 3 degrees: a Principled BSDF, Metallic with Roughness), from
+                   blend_scenes/downlight/downlight.toml
+covered_lamp.blend the spiral CFL in an opal globe (transmittance 0.5, reflectance 0.45: Transmission
+                   with Roughness 0.5), from blend_scenes/covered_lamp/covered_lamp.toml
 office.blend       two spiral CFLs (900 lm each) over a desk (0.3) in a 4 x 3 x 2.8 m room (ceiling
                    0.7, walls 0.5, floor 0.2) with a 0.75 m workplane grid; Interreflections on
                    (blend_scenes/office/office.toml, the same meshes and points)
@@ -170,6 +175,35 @@ def grey_material(rho):
     return m
 
 
+def principled_material(name, keys):
+    """A Principled BSDF that the add-on maps back onto these scene-file keys (addon/scene_io.py
+    principled_keys, inverted): a mirror (specular, spread_deg, reflectance) as Metallic with the
+    Roughness of its spread; a cover (transmittance or transmittance_regular, reflectance) as
+    Transmission, Roughness 0.5 (diffuse) or 0 (regular). Base colour: the grey of the total."""
+    import math
+    rho_d, spec = float(keys.get("reflectance", 0.0)), float(keys.get("specular", 0.0))
+    t_d, t_r = float(keys.get("transmittance", 0.0)), float(keys.get("transmittance_regular", 0.0))
+    if spec > 0 and (t_d or t_r):
+        raise SystemExit(f"{name}: a metal that transmits has no Principled mapping")
+    rho = rho_d + spec + t_d + t_r
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    p = m.node_tree.nodes["Principled BSDF"]
+    p.inputs["Base Color"].default_value = (rho, rho, rho, 1.0)
+    m.diffuse_color = (rho, rho, rho, 1.0)
+    if spec > 0:
+        alpha = math.sqrt(2.0) * math.tan(math.radians(float(keys.get("spread_deg", 0.0))) / 2.0)
+        p.inputs["Metallic"].default_value = spec / rho
+        p.inputs["Roughness"].default_value = math.sqrt(alpha)
+    else:
+        p.inputs["Transmission Weight"].default_value = (t_d + t_r) / rho
+        p.inputs["Roughness"].default_value = 0.0 if t_r else 0.5
+    return m
+
+
+OPTICS_KEYS = ("specular", "spread_deg", "transmittance", "transmittance_regular")
+
+
 def scene_file_objects(folder, toml_name, coll):
     """The objects and grids of a scene file (solver/formats/scenefile.py's format), as Blender
     objects with the same meshes, roles, fluxes, patch sizes and reflectances (as materials; an
@@ -189,7 +223,9 @@ def scene_file_objects(folder, toml_name, coll):
         if "flux_lm" in o:
             hx.flux, hx.flux_unit = float(o["flux_lm"]), "LM"
         rho = float(o.get("reflectance", 0.0))
-        if rho > 0:
+        if any(k in o for k in OPTICS_KEYS):
+            ob.data.materials.append(principled_material(o["name"] + " optics", o))
+        elif rho > 0:
             ob.data.materials.append(grey_material(rho))
         else:
             hx.reflectance_source, hx.reflectance = "CUSTOM", 0.0
@@ -212,6 +248,16 @@ def luminaire():
     scene_file_objects(os.path.join(HERE, "luminaire"), "luminaire.toml", coll)
     camera((0.5, -0.5, 0.2), (0.0, 0.0, 0.0))
     save("luminaire.blend")
+
+
+def optics_scene(name, camera_at):
+    """The two luminaires with mirrors and covers (issue 21), from their scene files."""
+    scene, coll = new_scene(name)
+    scene.hemilux.output_folder = f"//{name}_hemilux/"
+    scene.hemilux.compute_escape = False
+    scene_file_objects(os.path.join(HERE, name), f"{name}.toml", coll)
+    camera(camera_at, (0.0, 0.0, 0.0))
+    save(f"{name}.blend")
 
 
 def office():
@@ -289,6 +335,8 @@ def main(argv=None):
     stick_room()
     luminaire()
     office()
+    optics_scene("downlight", (0.5, -0.5, -0.3))
+    optics_scene("covered_lamp", (0.4, -0.4, 0.1))
     legacy_materials()
     return 0
 

@@ -7,6 +7,8 @@ A plain material (Metallic 0, Transmission 0) must map to no keys and the same r
 before, so its scenes stay Lambertian (bit for bit)."""
 import math
 
+import numpy as np
+
 import pytest
 
 bpy = pytest.importorskip("bpy")
@@ -85,3 +87,29 @@ def test_override_and_the_keys_reach_the_solver(extension):
     assert keys == {"specular": pytest.approx(0.5), "spread_deg": pytest.approx(2.0)}
     hx.specular, hx.spread_deg = 0.0, 0.0
     assert extension.addon.scene_io.optics_keys_of(desk) == {}
+
+
+def test_compute_with_a_mirror_box(extension):
+    """Compute Illuminance on the square lamp in an open box whose inside is a mirror (custom
+    optics, specular 0.8): the desk's attributes are the solver's scene result for the Scene the
+    add-on hands it (same arithmetic: float32 attributes, rtol 1e-6), and the mirror's light is
+    in them (the same box black gives clearly less on the desk)."""
+    from test_addon_scene import luminaire, copy_faces  # noqa: E402
+    luminaire()
+    box = bpy.data.objects["Reflector"]
+    box.hemilux.reflectance = 0.0
+    box.hemilux.optics_source, box.hemilux.specular = "CUSTOM", 0.8
+    ops, solver = extension.addon.ops, extension.solver
+    inp = ops.gather(bpy.context)
+    sc, _ = ops.solver_scene(inp)
+    assert sc.has_optics
+    assert bpy.ops.hemilux.compute() == {"FINISHED"}
+    got = copy_faces("Desk", "irradiance_w_m2")
+    ref = solver.solve_scene(sc, ops.solve_settings(inp))
+    np.testing.assert_allclose(got, ref.receivers[0].e, rtol=1e-6, atol=1e-9)
+    box.hemilux.specular = 0.0  # a black box: the stages alone
+    assert bpy.ops.hemilux.compute() == {"FINISHED"}
+    black = copy_faces("Desk", "irradiance_w_m2")
+    # measured: +9.6 % on the desk's sum (the walls' images of the lamp), against an estimated error
+    # of 0.54 % RMS: 5 % separates them
+    assert got.sum() > 1.05 * black.sum(), (got, black)

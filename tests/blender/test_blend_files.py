@@ -85,7 +85,7 @@ def _contents(path):
     return obs, sorted(m.name for m in bpy.data.materials)
 
 
-@pytest.mark.parametrize("name", ["luminaire", "office"])
+@pytest.mark.parametrize("name", ["luminaire", "office", "downlight", "covered_lamp"])
 def test_scene_blend_equals_its_scene_file(extension, name):
     """luminaire.blend and office.blend hold their scene files' objects: what the add-on hands
     the solver (ops.gather -> ops.solver_scene) against solver.read_scene_file of the .toml.
@@ -105,6 +105,11 @@ def test_scene_blend_equals_its_scene_file(extension, name):
             assert m.flux_lm == pytest.approx(o.flux_lm, rel=1e-6)
         assert m.reflectance == pytest.approx(o.reflectance, abs=1e-6), o.name
         assert (m.patch_size_m or 0.0) == pytest.approx(o.patch_size_m or 0.0, rel=1e-6), o.name
+        # the optics keys through the Principled mapping (float32 sockets: the fractions 1e-6,
+        # the spread through Roughness^2 and atan: 1e-4 degrees)
+        assert set(m.optics_keys) == set(o.optics_keys), o.name
+        for k, v in o.optics_keys.items():
+            assert m.optics_keys[k] == pytest.approx(v, abs=1e-4 if k == "spread_deg" else 1e-6), (o.name, k)
         assert len(m.mesh.triangles) == len(o.mesh.triangles), o.name
         np.testing.assert_allclose(np.sort(m.mesh.corners.reshape(-1, 9), 0),
                                    np.sort(o.mesh.corners.reshape(-1, 9), 0), atol=1e-6)
