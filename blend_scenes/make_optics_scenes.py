@@ -16,8 +16,8 @@ covered_lamp/   the spiral CFL (900 lm) inside an opal globe: diffuse transmitta
 `--segments N` sets the reflector's facets around (default 48; the profile gets N / 2 rings),
 for the convergence study; the globe keeps 48 around. Meshes are metres, z up, in the lamp frame
 (solver/core/lamps.py: origin at the lamp's luminous centre). The scene files carry the new
-`[[object]]` keys of issue 21 (specular, spread_deg, transmittance), which the scene file reader
-does not know yet; solver/solves/optics.py reads them with `read_luminaire`.
+`[[object]]` keys of issue 21 (specular, spread_deg, transmittance; docs/scene_files.md), which
+`scene` and `photometry --scene` model through the luminaire optics (docs/optics.md).
 """
 from __future__ import annotations
 
@@ -42,8 +42,8 @@ GLOBE_RINGS = 24
 
 DOWNLIGHT_TOML = '''# The spiral CFL in a faceted anodised-aluminium paraboloid (issue 21): specular 0.85,
 # diffuse 0.05, a 3 degree spread. Written by blend_scenes/make_optics_scenes.py. The optics keys
-# (specular, spread_deg) are read by solver/solves/optics.py (read_luminaire); the scene command
-# learns them in the integration stage.
+# (specular, spread_deg; docs/scene_files.md) go through the luminaire optics (docs/optics.md):
+# python -m solver photometry --scene blend_scenes/downlight/downlight.toml --ies downlight.ies
 unit = "m"
 [solve]
 method = "auto"
@@ -68,9 +68,9 @@ spread_deg = 3.0
 '''
 
 COVERED_TOML = '''# The spiral CFL inside an opal globe (issue 21): diffuse transmittance 0.5, reflectance 0.45,
-# on both sides. Written by blend_scenes/make_optics_scenes.py; the optics key (transmittance) is
-# read by solver/solves/optics.py (read_luminaire); the scene command learns it in the
-# integration stage.
+# on both sides. Written by blend_scenes/make_optics_scenes.py; the optics key (transmittance;
+# docs/scene_files.md) goes through the luminaire optics (docs/optics.md):
+# python -m solver photometry --scene blend_scenes/covered_lamp/covered_lamp.toml --ies covered_lamp.ies
 unit = "m"
 [solve]
 method = "auto"

@@ -24,8 +24,9 @@ the method and why; in short:
 3. Errors: the flux side from `replicates` shifted copies of the low-discrepancy set (their
    spread: a standard error), the intensity table from the pixel halves and the replicates' B.
 
-Standalone for now: `read_luminaire(toml)` reads a scene file with the issue 21 keys; the scene
-command, photometry and the add-on learn them in the integration stage.
+`luminaire_of(scene)` takes a Scene (its objects' materials: the scene file's keys);
+`read_luminaire(toml)` a scene file. `photometry --scene` uses compute_optics
+(optics_photometry.py); the scene solve its stages (radiosity/luminaires.py).
 """
 from __future__ import annotations
 
