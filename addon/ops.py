@@ -585,6 +585,15 @@ def photometry_emitter(context):
     return emitters[0]
 
 
+def _luminaire_scene(lamp, others, meshes, flux):
+    """The lamp and the objects around it (their reflectances and material keys) as a solver Scene."""
+    stems = _file_stems([ob.name for ob in (lamp, *others)])
+    objs = [solver.SceneObject(stems[0], meshes[0], "emitter", **flux, reflectance=scene_io.reflectance_of(lamp))]
+    objs += [solver.SceneObject(st, me, "occluder", reflectance=scene_io.reflectance_of(ob), **scene_io.optics_keys_of(ob))
+             for st, me, ob in zip(stems[1:], meshes[1:], others)]
+    return solver.Scene(objs, [])
+
+
 def export_photometry(context) -> tuple:
     """The emitter's photometry (solver.api.photometry: the photometry command's table, without the
     photometric distance) with the occluders around it, world coordinates in metres (Type C in world
@@ -608,7 +617,14 @@ def export_photometry(context) -> tuple:
     flux = {"flux_lm" if hx.flux_unit == "LM" else "flux_w": float(hx.flux)}
     table = dict(c_step_deg=float(s.photometry_c_step), gamma_step_deg=float(s.photometry_gamma_step),
                  resolution=s.photometry_resolution or None, tolerance=float(s.tolerance))
-    run = api.photometry(emitter=meshes[0], occluders=meshes[1:], **flux, **table, distance=False)
+    optical = [ob for ob in (*occluders, *role_objects(scene)[1]) if scene_io.optics_keys_of(ob)]
+    if optical:  # mirrors or covers: the luminaire optics (api.scene_photometry, as photometry --scene)
+        occluders = [*occluders, *(ob for ob in optical if ob not in occluders)]
+        meshes += [scene_io.solid(ob, depsgraph, m, warnings) for ob in occluders[len(meshes) - 1:]]
+        run = api.scene_photometry(scene=_luminaire_scene(lamp, occluders, meshes, flux),
+                                   settings=solver.SolveSettings(), **table)
+    else:
+        run = api.photometry(emitter=meshes[0], occluders=meshes[1:], **flux, **table, distance=False)
     stems = _file_stems([ob.name for ob in (lamp, *occluders)])
     base = os.path.join(output_dir(scene), stems[0])
     paths = {"ies_path": base + ".ies", "ldt_path": base + ".ldt", "png_path": None, "json_path": base + ".json"}

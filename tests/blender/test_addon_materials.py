@@ -113,3 +113,25 @@ def test_compute_with_a_mirror_box(extension):
     # measured: +9.6 % on the desk's sum (the walls' images of the lamp), against an estimated error
     # of 0.54 % RMS: 5 % separates them
     assert got.sum() > 1.05 * black.sum(), (got, black)
+
+
+def test_export_photometry_through_the_mirrors(extension):
+    """Export Photometry with a mirror box: the table is the luminaire optics' (method "optics"),
+    the files are written, and the mirrors (0.8) raise the flux out over the same box black (the
+    plain photometry path): the box's inside takes more than the 9.6 % the desk gains in
+    test_compute_with_a_mirror_box, so 5 % is a safe floor."""
+    from test_addon_scene import luminaire  # noqa: E402
+    luminaire()
+    box = bpy.data.objects["Reflector"]
+    box.hemilux.reflectance = 0.0
+    box.hemilux.optics_source, box.hemilux.specular = "CUSTOM", 0.8
+    s = bpy.context.scene.hemilux
+    s.photometry_c_step, s.photometry_gamma_step, s.photometry_resolution = 45.0, 15.0, 16
+    ops, solver = extension.addon.ops, extension.solver
+    run, files, _ = ops.export_photometry(bpy.context)
+    assert run.result.method == "optics" and any(f.endswith(".ies") for f in files)
+    mirror_out = run.result.flux_out
+    box.hemilux.specular = 0.0
+    black, _, _ = ops.export_photometry(bpy.context)
+    assert black.result.method != "optics"
+    assert mirror_out > 1.05 * black.result.flux_out, (mirror_out, black.result.flux_out)
