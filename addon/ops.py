@@ -72,6 +72,7 @@ class Inputs:
     lightmap_size: int
     warnings: list = field(default_factory=list)
     picture_size: int = 1200       # the long side of the plan views and value charts, pixels
+    occluder_optics: list = field(default_factory=list)  # per occluder: scene_io.optics_keys_of
 
     # the first (in a direct solve: the only) emitter, as the files and summaries name it
     @property
@@ -198,7 +199,9 @@ def gather(context) -> Inputs:
             scene_io.reflectance_of(ob, warnings)
     for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
         item.file_stem = stem
-    scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections)
+    occ_optics = [scene_io.optics_keys_of(o) for o in occluders]
+    optics = any(occ_optics) or any(r.optics for r in recs)  # mirrors, covers: the scene solve's luminaires
+    scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections) or optics
     return Inputs(
         emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
         occluder_reflectances=[scene_io.reflectance_of(o) for o in occluders],
@@ -209,7 +212,8 @@ def gather(context) -> Inputs:
         colour={k: getattr(s, k) for k in ("scale_mode", "scale_min", "scale_max", "scale_type",
                                            "colour_map")},
         out_dir=output_dir(scene) if s.write_files else None,
-        lightmap_size=s.lightmap_size, warnings=warnings, picture_size=s.picture_size)
+        lightmap_size=s.lightmap_size, warnings=warnings, picture_size=s.picture_size,
+        occluder_optics=occ_optics)
 
 
 def solver_scene(inp: Inputs):
@@ -225,10 +229,11 @@ def solver_scene(inp: Inputs):
         names.append(e.name)
     for r in inp.receivers:
         objs.append(solver.SceneObject(next(it), r.mesh, "receiver", reflectance=r.reflectance,
-                                       patch_size_m=r.patch_size_m))
+                                       patch_size_m=r.patch_size_m, **r.optics))
         names.append(r.name)
-    for mesh, name, rho in zip(inp.occluders, inp.occluder_names, inp.occluder_reflectances):
-        objs.append(solver.SceneObject(next(it), mesh, "occluder", reflectance=rho))
+    optics = inp.occluder_optics or [{}] * len(inp.occluders)
+    for mesh, name, rho, keys in zip(inp.occluders, inp.occluder_names, inp.occluder_reflectances, optics):
+        objs.append(solver.SceneObject(next(it), mesh, "occluder", reflectance=rho, **keys))
         names.append(name)
     grids = [solver.Grid(next(it), g.points, g.normals) for g in inp.grids]
     return solver.Scene(objs, grids), names
@@ -621,6 +626,15 @@ def _lamp_datasheet(run, meshes, name, asked: bool, warnings):
         return None, f"not computed: {ex}"
 
 
+def _luminaire_scene(lamp, others, meshes, flux):
+    """The lamp and the objects around it (their reflectances and material keys) as a solver Scene."""
+    stems = _file_stems([ob.name for ob in (lamp, *others)])
+    objs = [solver.SceneObject(stems[0], meshes[0], "emitter", **flux, reflectance=scene_io.reflectance_of(lamp))]
+    objs += [solver.SceneObject(st, me, "occluder", reflectance=scene_io.reflectance_of(ob), **scene_io.optics_keys_of(ob))
+             for st, me, ob in zip(stems[1:], meshes[1:], others)]
+    return solver.Scene(objs, [])
+
+
 def export_photometry(context, datasheet: bool = False) -> tuple:
     """The emitter's photometry (solver.api.photometry: the photometry command's table, without the
     photometric distance) with the occluders around it, world coordinates in metres (Type C in world
@@ -656,7 +670,15 @@ def export_photometry(context, datasheet: bool = False) -> tuple:
     flux = {"flux_lm" if hx.flux_unit == "LM" else "flux_w": float(hx.flux)}
     table = dict(c_step_deg=float(s.photometry_c_step), gamma_step_deg=float(s.photometry_gamma_step),
                  resolution=s.photometry_resolution or None, tolerance=float(s.tolerance))
-    run = api.photometry(emitter=meshes[0], occluders=meshes[1:], **flux, **table, distance=False)
+    optical = [ob for ob in (*occluders, *role_objects(scene)[1]) if scene_io.optics_keys_of(ob)]
+    if optical:  # mirrors or covers: the luminaire optics (api.scene_photometry, as photometry --scene)
+        occluders = [*occluders, *(ob for ob in optical if ob not in occluders)]
+        meshes += [scene_io.solid(ob, depsgraph, m, warnings) for ob in occluders[len(meshes) - 1:]]
+        run = api.scene_photometry(scene=_luminaire_scene(lamp, occluders, meshes, flux),
+                                   settings=solver.SolveSettings(), **table)
+    else:
+        run = api.photometry(emitter=meshes[0], occluders=meshes[1:], **flux, **table, distance=False)
+    stems = _file_stems([ob.name for ob in (lamp, *occluders)])
     ds, note = _lamp_datasheet(run, meshes, stems[0], datasheet, warnings)
     inputs = {"scene": None, "emitter": lamp.name, "occluders": [ob.name for ob in occluders], "unit": "m",
               "flux_lm": flux.get("flux_lm"), "flux_w": flux.get("flux_w"), "flip_normals": False,

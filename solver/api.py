@@ -57,7 +57,7 @@ from .formfactors.context import build_context
 from .report import datasheet as datasheet_report, luminaire_file, pictures
 from .report.tables import ugr_csv_text
 from .solves import datasheet as datasheet_mod, direct, escape as escape_mod, farfield, photometry as photometry_mod
-from .solves import radiosity
+from .solves import optics_photometry, radiosity
 from .solves.direct import IrradianceResult
 from .solves.escape import EscapeResult
 from .solves.glare import CATALOGUE_SPACING, SampledArea
@@ -669,6 +669,9 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
     t0 = time.perf_counter()
     info = info or (lambda text: None)
     _check_scene_scale(scene)
+    if scene.has_optics:  # mirrors and covers: the luminaire optics (solves/optics_photometry.py)
+        return (yield from _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry,
+                                                    tolerance, info, t0))
     sres = yield from relay(radiosity.scene_steps(scene, settings, workers),
                             lambda stage, done, total: ("scene", done, total))
     info(f"scene: escaped {sres.escaped_flux:.5g} {scene.flux_unit} of {sres.emitted_flux:.5g}, "
@@ -682,6 +685,20 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
     bare = sres.escaped_flux / sres.light_output_ratio if sres.light_output_ratio > 0 else 0.0
     lor = result.flux_out / bare if bare > 0 else 0.0
     return Photometry(result, result.flux_emitted, scene.flux_unit, None, None, sres, lor,
+                      _downward(result), time.perf_counter() - t0)
+
+
+def _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry, tolerance, info, t0):
+    """scene_photometry_steps for a luminaire with mirrors or covers: the optics solve's table, flux
+    out and LOR (forward balance over the bare lamps'); no scene solve (Photometry.scene None)."""
+    yield "photometry", 0, 1
+    result, opt = optics_photometry.luminaire_photometry(scene, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg,
+                                       resolution=resolution, symmetry=symmetry, tolerance=tolerance)
+    info(f"luminaire optics: flux out {opt.flux_out:.5g} {scene.flux_unit} of {opt.flux_emitted:.5g}, light "
+         f"output ratio {opt.lor:.4f} +- {opt.lor_se:.2g}, table RMS error {opt.rms_error:.2%} of I_max "
+         f"(resolution {opt.settings['resolution']}, {opt.seconds['total']:.1f} s)")
+    yield "photometry", 1, 1
+    return Photometry(result, result.flux_emitted, scene.flux_unit, None, None, None, opt.lor,
                       _downward(result), time.perf_counter() - t0)
 
 
@@ -1142,6 +1159,9 @@ def photometry_datasheet(run: Photometry, *, emitter: Mesh | None = None, scene:
     r = run.result
     if r.unit != "cd":
         raise SolverError("the datasheet needs the table in cd: give the lamp flux in lumens (--flux-lm)")
+    if r.method == "optics":  # the luminous area of a luminaire seen through its mirrors and covers
+        raise SolverError("the datasheet and UGR table of a luminaire with mirrors or covers are not computed yet "
+                          "(its luminous area through them); its IES, LDT and light output ratio are")
     if run.scene is not None:
         if scene is None:
             raise SolverError("photometry_datasheet: a scene's table needs its scene (scene=)")
