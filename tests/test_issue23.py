@@ -486,11 +486,12 @@ def _floor_scene(folder, floor_name="Floor"):
 
 
 def test_scene_with_a_251_character_receiver_name(folder, capsys):
-    """The scene's file <name>.csv of 251 characters: written (its temporary fits NAME_MAX)."""
+    """The scene's files <name>.csv and <name>.png of 251 characters: written (their temporaries fit
+    NAME_MAX)."""
     name = "F" * 247
     code, err = cli(capsys, "scene", _floor_scene(folder, name), "--out", folder / "o", "--quiet", "--workers", "1")
     assert code == 0, err
-    assert sorted(os.listdir(folder / "o")) == sorted([name + ".csv", "summary.json"])
+    assert sorted(os.listdir(folder / "o")) == sorted([name + ".csv", name + ".png", "summary.json"])
 
 
 def test_scene_write_failure_leaves_no_output_folder(folder, capsys, monkeypatch):
