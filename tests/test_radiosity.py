@@ -626,3 +626,27 @@ def test_one_process_yields_within_each_stage():
         solve_scene(sc, SolveSettings(method="hemicube", resolution=16, exchange_resolution=16, lamp_samples=8),
                     progress=progress)
     assert len(seen["direct"]) >= n_pts // SERIAL_BLOCK and seen["form"][0] <= SERIAL_BLOCK
+
+
+def _square(z, up, name):
+    v = np.array([[-0.5, -0.5, z], [0.5, -0.5, z], [0.5, 0.5, z], [-0.5, 0.5, z]])
+    t = np.array([[0, 1, 2], [0, 2, 3]]) if up else np.array([[0, 2, 1], [0, 3, 2]])
+    return Mesh(v, t, None, name)
+
+
+def test_a_flat_reflecting_lamp_that_never_sees_itself():
+    """A flat square lamp (rho 0.5) facing a floor (rho 0.5) 0.5 m below: the lamp has no self
+    hits, which left its shot's received flux an integer array (a crash in Blender, issue found at
+    the merge). The flat floor sees only the lamp: with a black lamp E_indirect is exactly 0; a grey
+    lamp sends the floor's light back (E_indirect > 0, E_direct the same) and the balance closes."""
+    def solve(rho_lamp):
+        sc = Scene([SceneObject("Lamp", _square(0.5, False, "Lamp"), "emitter", flux_lm=1000.0,
+                                reflectance=rho_lamp),
+                    SceneObject("Floor", _square(0.0, True, "Floor"), "receiver", reflectance=0.5,
+                                patch_size_m=0.25)], [])
+        return solve_scene(sc, SolveSettings(method="hemicube", resolution=64))
+    black, grey = solve(0.0), solve(0.5)
+    f0, f1 = black.receivers[0], grey.receivers[0]
+    np.testing.assert_allclose(f1.e_direct, f0.e_direct, rtol=1e-12)
+    assert f0.e_indirect.max() == 0.0 and (f1.e_indirect > 0).all()
+    assert abs(grey.balance_error) < 1e-9 * grey.emitted_flux

@@ -117,7 +117,8 @@ def shoot_lamp(ls: LampShooter, u: np.ndarray, obj: np.ndarray, n_obj: int):
     """One shot of the lamp's unshot flux (u: over every exchange patch): (received (n_ex,),
     absorbed per object (n_obj,), escaped). received + absorbed + escaped = u over the lamp."""
     ul = u[ls.patches]
-    r = np.bincount(ls.self_dst, weights=ls.self_frac * ul[ls.self_src], minlength=len(u))
+    # float even when the lamp never sees itself (bincount of no weights is int64)
+    r = np.bincount(ls.self_dst, weights=ls.self_frac * ul[ls.self_src], minlength=len(u)).astype(np.float64)
     if len(ls.weights):
         per = np.zeros((len(ls.weights), n_obj))
         np.add.at(per, ls.cluster, ul[:, None] * ls.spread)

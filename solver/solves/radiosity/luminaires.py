@@ -320,9 +320,9 @@ def optical_scene_steps(scene: Scene, settings, workers, runner, t0):
     d = Direct(e_dir=d.e_dir + sum(li.at_points for li in lights), per_emitter={**d.per_emitter, **{
         r.spec.name: li.at_points for r, li in zip(runs, lights)}}, estimates={**d.estimates, **{
             r.spec.name: li.estimate for r, li in zip(runs, lights)}}, decisions=d.decisions)
-    m = membership_stage(s, d, settings)
-    lamp = yield from lamp_side_stage(s, d, settings, workers, runner)
-    x = yield from exchange_stage(s, m, settings, workers, runner)
+    lamp = yield from lamp_side_stage(s, d, workers, runner)
+    m = membership_stage(s, d, lamp, settings)
+    x = yield from exchange_stage(s, d, m, lamp, settings, workers, runner)
     g = yield from gather_stage(s, d, m, x, settings, workers, runner)
     b = _with_luminaires(balance_stage(s, m, lamp, x), s, m, lamp, x, runs)
     res = scene_result(scene, s, d, m, lamp, x, g, b, seconds=0.0)
