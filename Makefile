@@ -63,7 +63,7 @@ test-bpy42: $(VENV42)/.installed
 blend-scenes: $(VENV42)/.installed
 	$(PY42) blend_scenes/make_blend_scenes.py
 
-# the inner loop: the solver tests without those marked slow (tests/conftest.py marks them), on the
+# the inner loop: the solver tests without those marked @pytest.mark.slow, on the
 # environment make test or make demo built: nothing is installed, no zip, no Blender tests
 test-fast:
 	@test -x $(PY) || { echo "make test-fast: no $(PY); run make test (or make demo) first" >&2; exit 2; }

@@ -222,6 +222,7 @@ def test_mm_unit(lamp, tmp_path):
     np.testing.assert_allclose(mesh.corners, expected, rtol=1e-15, atol=0)
 
 
+@pytest.mark.slow
 @needs_lib3ds
 def test_cli_3ds_emitter_and_truncated_file(lamp, tmp_path):
     lib3ds_write(tmp_path / "lamp.3ds", halves(lamp))

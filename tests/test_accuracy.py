@@ -132,6 +132,7 @@ def reference(lamp, p, n):
 ZOO_DEFAULT = ["stick_3u_open", "spiral_2p5_side", "stick_2u_open_coarse"]  # the rest: bench/accuracy.py
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ZOO_DEFAULT)
 def test_auto_meets_the_tolerance_with_an_honest_estimate(name):
     """auto at tolerance 0.005 and 0.02 against the converged reference: the true RMS relative error
@@ -183,6 +184,7 @@ def test_resolution_by_hand_is_kept_and_estimated():
         compute_irradiance(lamp, p, n, exitance_w_m2=1.0, tolerance=0.9)
 
 
+@pytest.mark.slow
 def test_cli_tolerance_and_error_estimate(tmp_path):
     import json
     import os
@@ -333,6 +335,7 @@ def assert_warned(r, tol, top=HEMICUBE_LADDER[-1]):
     assert tol < r.error_estimate["rms"] <= r.error_estimate["max"] < 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tol", [0.005, 1e-4])
 def test_hemicube_far_from_a_small_lamp_ends_at_the_top_of_its_ladder(tol):
     """The spiral 2.3 m above ten floor points, --method hemicube: the lamp covers a few pixels of
@@ -377,6 +380,7 @@ def test_small_cube_by_hemicube_over_the_desk_ends_at_the_top_of_its_ladder():
     assert np.sqrt(np.mean((r.irradiance / exact - 1) ** 2)) <= r.error_estimate["rms"]
 
 
+@pytest.mark.slow
 def test_scene_with_hemicube_method_warns_instead_of_failing():
     """A scene whose [solve] method is hemicube (the spiral over the same floor points): the direct
     stage resolves its settings once per lamp (radiosity calls resolve_accuracy), runs at the top

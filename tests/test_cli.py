@@ -203,6 +203,7 @@ def assert_refused(proc, folder, before, fragment=None):
     assert sorted(os.listdir(folder)) == before  # nothing written, no temporary left
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(BAD))
 def test_bad_input_is_refused(scene, case):
     before = sorted(os.listdir(scene))
@@ -210,6 +211,7 @@ def test_bad_input_is_refused(scene, case):
     assert_refused(proc, scene, before)
 
 
+@pytest.mark.slow
 def test_messages_name_the_problem(scene):
     before = sorted(os.listdir(scene))
     cases = [(["--emitter", "inward.obj"], "--flip-normals"), (["--emitter", "none.obj"], "none.obj: file not found"),
@@ -221,6 +223,7 @@ def test_messages_name_the_problem(scene):
         assert_refused(run(*_args(override), cwd=scene), scene, before, fragment)
 
 
+@pytest.mark.slow
 def test_no_command_and_missing_flux(scene):
     before = sorted(os.listdir(scene))
     assert_refused(run(cwd=scene), scene, before, "choose a command: irradiance, escape")
@@ -228,6 +231,7 @@ def test_no_command_and_missing_flux(scene):
                        cwd=scene), scene, before, "--flux-lm")
 
 
+@pytest.mark.slow
 def test_escape_bad_input(scene):
     before = sorted(os.listdir(scene))
     assert_refused(run("escape", "--emitter", "none.obj", cwd=scene), scene, before, "not found")
@@ -240,6 +244,7 @@ def test_escape_bad_input(scene):
 # results
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_closed_form_rectangle(scene):
     """E with exitance 1 is the form factor: Modest #10 by superposition, to 1e-9 relative."""
@@ -264,6 +269,7 @@ def test_closed_form_rectangle(scene):
     assert proc.stdout == ""  # with --json, nothing on stdout
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_flux_units_and_lengths(scene):
     """--flux-w F gives F / A times the form factor in W/m2, --flux-lm lux; files in mm give the
@@ -287,6 +293,7 @@ def test_flux_units_and_lengths(scene):
     assert "method: analytic" in p1.stdout
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_mesh_receivers_json_and_exr(scene):
     from solver.formats.exr import read_exr
@@ -318,6 +325,7 @@ def test_mesh_receivers_json_and_exr(scene):
     assert not [f for f in os.listdir(scene) if ".tmp" in f]
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_human_summary_and_flip_normals(scene):
     proc = run("irradiance", "--emitter", "box.obj", "--flux-lm", "100", "--receivers", "pts.csv",
@@ -332,6 +340,7 @@ def test_human_summary_and_flip_normals(scene):
     assert "method: analytic" in proc.stderr  # information on stderr without --quiet
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_cleaned_emitter_is_reported(scene):
     text = (scene / "lamp.obj").read_text() + "f 1 1 2\n"  # one zero-area triangle
@@ -353,6 +362,7 @@ def small_lamp(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 @needs_irradiance
 def test_workers_give_identical_results(small_lamp):
     args = ["irradiance", "--emitter", "spiral.obj", "--flux-lm", "900", "--receivers", "grid.csv",
@@ -371,6 +381,7 @@ def test_workers_give_identical_results(small_lamp):
     assert (e > 0).all() and j1["unit"] == "lux"
 
 
+@pytest.mark.slow
 @needs_escape
 def test_escape_of_a_convex_box(scene):
     """A convex closed surface cannot see itself: escape fraction 1, F_self 0."""

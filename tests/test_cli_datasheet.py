@@ -80,6 +80,7 @@ def refused(proc, folder, before, fragment):
 
 # --- a file a designer has -------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_from_ldt_every_output(tmp_path):
     src = DATA / "sample_03.ldt"
     out = {k: tmp_path / f"s3.{k}" for k in ("json", "csv", "ldt", "ies")}
@@ -162,6 +163,7 @@ def disk(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_computed_lamp_datasheet(disk, tmp_path):
     sheet = ["--datasheet", tmp_path / "disk.pdf"] if HAS_MPL else []
     r = cli("--emitter", disk / "disk.obj", "--flux-lm", 1000, "--c-step", 15, "--gamma-step", 5, "--no-distance",
@@ -202,6 +204,7 @@ def cup_luminaire():
     return lamp, mesh_from_arrays(cup.vertices, cup.triangles[keep], name="cup")[0]
 
 
+@pytest.mark.slow
 def test_luminaire_area_is_the_zbuffered_area():
     from solver import api
     lamp, cup = cup_luminaire()

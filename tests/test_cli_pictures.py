@@ -74,6 +74,7 @@ def room(tmp_path_factory):
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
 
+@pytest.mark.slow
 def test_scene_draws_a_picture_per_facing_direction_and_a_chart(room):
     d, out = room
     names = [f"Room-facing{f}.png" for f in FACES]
@@ -111,6 +112,7 @@ def test_scene_draws_a_picture_per_facing_direction_and_a_chart(room):
     assert doc["grids"][0]["points"] == 9
 
 
+@pytest.mark.slow
 def test_no_png_and_a_bad_size(room):
     d, _ = room
     out = d / "plain"

@@ -65,6 +65,7 @@ def read_csv(path):
     return lines[0], np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
 
 
+@pytest.mark.slow
 def test_scene_command_writes_results_and_summary(scene):
     out = scene / "out"
     p = run(scene / "s.toml", "--out", out, "--workers", "1", "--quiet")
@@ -92,6 +93,7 @@ def test_scene_command_writes_results_and_summary(scene):
     assert "balance error" in p.stdout
 
 
+@pytest.mark.slow
 def test_workers_two_equals_one(scene):
     a = run(scene / "s.toml", "--out", scene / "a", "--workers", "1", "--quiet")
     b = run(scene / "s.toml", "--out", scene / "b", "--workers", "2", "--quiet")
@@ -101,6 +103,7 @@ def test_workers_two_equals_one(scene):
                                    rtol=1e-10)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit, message", [
     (lambda t: t + "colour = 1\n", "unknown key"),
     (lambda t: t.replace('"room.obj"', '"missing.obj"'), "not found"),
@@ -119,6 +122,7 @@ def test_bad_input_one_error_line_exit_2_nothing_written(scene, edit, message):
     assert not (scene / "out").exists()
 
 
+@pytest.mark.slow
 def test_grid_point_inside_a_solid(scene):
     (scene / "grid.csv").write_text("x,y,z,nx,ny,nz\n1.5,1.5,0.68,0,0,1\n")
     p = run(scene / "s.toml", "--out", scene / "out")
@@ -126,6 +130,7 @@ def test_grid_point_inside_a_solid(scene):
     assert not (scene / "out").exists()
 
 
+@pytest.mark.slow
 def test_tolerance_option_and_accuracy_key(scene):
     """--tolerance is the direct stage's target error: passed to each lamp's auto (its decisions
     carry it), reported in settings.accuracy and error_estimate; the file's [solve] accuracy is the
@@ -147,6 +152,7 @@ def test_tolerance_option_and_accuracy_key(scene):
     assert doc["settings"]["accuracy"] == 0.02 and doc["decisions"]["emitters"]["Lamp"]["tolerance"] == 0.02
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, edit, message", [
     (("--tolerance", "0"), None, "--tolerance"),
     (("--tolerance", "1"), None, "--tolerance"),

@@ -104,6 +104,7 @@ def test_csv_is_the_json(sheet):
     assert doc["ugr"]["rooms_h"][0] == [2.0, 2.0] and doc["ugr"]["rooms_h"][-1] == [12.0, 8.0]
 
 
+@pytest.mark.slow
 def test_files_are_written(sheet, tmp_path):
     pytest.importorskip("matplotlib")
     from solver.report.datasheet import datasheet_writers

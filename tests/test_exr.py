@@ -97,6 +97,7 @@ def _bundled_oiio_path():
     return None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(_bundled_oiio_path() is None, reason="OpenImageIO (bundled with bpy) not found")
 def test_openimageio_backend_writes_the_same_file(tmp_path):
     """Blender's fallback: written through OpenImageIO in a separate process (its site-packages are

@@ -345,6 +345,7 @@ def inside_lamp(lamp):
     return pts, nrm, refs, ana
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method,n", [("hemicube", 128), ("hemicube", 256), ("hybrid", 128),
                                       ("focused", 64), ("paper", 256)])
 def test_receiver_between_the_tubes(lamp, inside_lamp, method, n):
@@ -365,6 +366,7 @@ def test_receiver_between_the_tubes(lamp, inside_lamp, method, n):
         check("between the tubes", f"{method} {n}", got - ref.value, tol)
 
 
+@pytest.mark.slow
 def test_analytic_inside_the_lamp_ignores_occlusion(lamp, inside_lamp):
     """analytic has no occlusion: inside a self-shadowing lamp it overestimates and its sum may
     exceed 1 (documented; auto never picks it for such a lamp)."""
@@ -384,6 +386,7 @@ def _touching(lamp, vertex_ids):
     return np.nonzero(has)[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["centroid", "edge", "vertex"])
 def test_receiver_on_the_lamp_surface(lamp, where):
     """Receivers exactly on the spiral's surface, facing out (normal of the triangle they lie on).
@@ -419,6 +422,7 @@ def test_receiver_on_the_lamp_surface(lamp, where):
             check(f"on the surface ({where})", method, on[i] - off[i], tol)
 
 
+@pytest.mark.slow
 def test_escape_receivers_on_the_surface(lamp):
     """compute_escape puts its receivers 1e-6 R off the surface: finite, and in the published range
     (tests/test_solver_api.py) at the minimum resolution too."""
@@ -427,6 +431,7 @@ def test_escape_receivers_on_the_surface(lamp):
     assert np.isfinite(e.standard_error)
 
 
+@pytest.mark.slow
 def test_escape_at_the_extremes(lamp):
     """compute_escape is a form factor, so it must not move when the lamp is shrunk to 1 mm, grown to
     98 m, moved 10 km away or given as float32 (the 9 mm tube at the origin is exact in float32 to
@@ -545,6 +550,7 @@ def test_grazing_wall(delta):
 # 3. scale, position, triangle sizes, slivers, duplicates
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [1 / 49, 2000.0])
 def test_scale_1mm_lamp_to_100m_hall(lamp, lamp_receivers, scale):
     """The 49 mm spiral shrunk to 1 mm and grown to 98 m, receivers scaled with it, same flux:
@@ -566,6 +572,7 @@ def hall_box(lo, hi):
     return solver.Mesh(v, t[:, ::-1].copy(), None, "hall")
 
 
+@pytest.mark.slow
 def test_tiny_lamp_in_a_large_hall(lamp):
     """A 1 mm spiral 5 m above the floor of a 100 m x 100 m x 10 m hall (the hall as an occluder: its
     triangles are 1e6 times the lamp's), receivers on the floor, in a corner and on a wall. The hall
@@ -617,6 +624,7 @@ def test_scene_10km_from_the_origin(lamp, lamp_receivers, method):
     check("10 km from the origin", method, rel_err(b, a), 1e-9, "rel")
 
 
+@pytest.mark.slow
 def test_size_ratio_1e6_between_triangles():
     """A 4 cm emitting square of 5 mm triangles at z = 1 and, at z = 0.5, one occluding triangle
     with 5 km edges (1e6 x the smallest) whose straight edge x = 0 hides the square's x > 0 half from
@@ -672,6 +680,7 @@ def test_slivers():
     assert rep2.degenerate_triangles == 1 and "zero-area" in str(rep2)
 
 
+@pytest.mark.slow
 def test_duplicate_vertices_are_harmless(lamp, lamp_receivers):
     """The spiral as a triangle soup (every triangle its own three vertices, 3x the vertices, plus
     unused copies): closed and outward once welded, and every method gives the indexed mesh's
@@ -740,6 +749,7 @@ def test_inverted_lamp_through_the_api_is_refused(lamp, lamp_receivers):
         solver.compute_escape(inv, method="hemicube", resolution=16, max_samples=20)
 
 
+@pytest.mark.slow
 def test_cli_refuses_an_inverted_lamp(lamp, tmp_path):
     """python -m solver irradiance / escape with the inverted spiral: exit 2, one line naming the fix,
     no output written."""
@@ -820,6 +830,7 @@ def test_resolution_out_of_range_is_refused(method, bad):
                                   exitance_w_m2=1.0, method=method, resolution=bad)
 
 
+@pytest.mark.slow
 def test_maximum_resolution_memory():
     """N = 4096 for one receiver under a 0.2 m square at 1 m (about 410 x 410 top-face pixels).
     Measured with tracemalloc: the peak (0.57 GiB) is the delta form factor tables (4097^2 corner
@@ -847,6 +858,7 @@ def test_maximum_resolution_memory():
     check("resolution 4096", "hemicube 4096", rel_err(got, exact), aliasing_tol(0.1 * 4096), "rel")
 
 
+@pytest.mark.slow
 def test_maximum_resolution_with_a_view_filling_emitter():
     """N = 4096, one receiver 1 cm under a 2 m square (it fills the hemicube): must run in 2.5 GB of
     address space (the tables need 0.72 GB; CANDIDATE_BUDGET promises ~150 MB of temporaries). Run in
@@ -877,6 +889,7 @@ def test_maximum_resolution_with_a_view_filling_emitter():
           rows_weight(4096, int(np.ceil(np.sqrt(2) * 1e-2 * 2048))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unit", ["flux_lm", "flux_w"])
 def test_flux_range_is_linear(lamp, lamp_receivers, unit):
     """Flux 1e-6 to 1e9: E is flux x (F / area), finite, linear to 1e-12 for every method."""
@@ -888,6 +901,7 @@ def test_flux_range_is_linear(lamp, lamp_receivers, unit):
             check(f"flux 1e-6 to 1e9 ({unit})", method, rel_err(e, flux * base), 1e-12, "rel")
 
 
+@pytest.mark.slow
 def test_float32_input(lamp, lamp_receivers):
     """float32 vertices, int32 triangles, float32 receivers and a float32 flux are accepted and
     computed in float64: bit for bit the result of the float64 arrays holding the same values."""
@@ -905,6 +919,7 @@ def test_float32_input(lamp, lamp_receivers):
         check("float32 input", method, rel_err(a.irradiance, b.irradiance), 0.0, "rel")
 
 
+@pytest.mark.slow
 def test_float32_far_from_the_origin(lamp, lamp_receivers):
     """float32 can hold a position 10 km from the origin only to ulp(1e4) = 0.98 mm: the 49 mm spiral
     arrives as a lattice-snapped copy of itself and a 1 mm lamp cannot be represented at all. The

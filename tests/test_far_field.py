@@ -50,6 +50,7 @@ def served(lamp):
     return pts, nrm, F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, tolerance=TOL)
 
 
+@pytest.mark.slow
 def test_auto_uses_the_table_where_it_pays_within_the_tolerance(lamp, served):
     pts, nrm, res = served
     d = res.decisions
@@ -136,6 +137,7 @@ def test_unblocked_is_conservative_and_not_blind():
     assert not F.unblocked(p[:1], n[:1], centre, radius, [graze])[0]
 
 
+@pytest.mark.slow
 def test_forced_error_budget_too_small_declines_on_error(lamp):
     pts, nrm = _patch(12)
     res = F.compute_irradiance_far(lamp, pts, nrm, flux_lm=FLUX, far_field=1e-5)
@@ -167,6 +169,7 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_reports_and_switches_off(tmp_path, lamp):
     from solver.formats.meshio import write_obj
     write_obj(tmp_path / "lamp.obj", lamp)
@@ -186,6 +189,7 @@ def test_cli_reports_and_switches_off(tmp_path, lamp):
     assert r.returncode == 2 and "not allowed with" in r.stderr and not (tmp_path / "c.csv").exists()
 
 
+@pytest.mark.slow
 def test_scene_direct_stage_uses_it(lamp, served):
     """The scene command's direct stage decides once per lamp over all points (radiosity.
     _far_field_plan): the same grid as a scene's measurement grid is served by the table, within the

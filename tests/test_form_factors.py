@@ -275,6 +275,7 @@ def test_focused_small_far_lamp(method, n):
     assert abs(hemi / exact - 1) > 5 * abs(got / exact - 1)  # the hemicube at N=64 is far worse
 
 
+@pytest.mark.slow
 def test_convergence_with_resolution():
     """Mean |error| over random squares falls as N grows, for hemicube and focused."""
     rng = np.random.default_rng(1)
@@ -327,6 +328,7 @@ def test_occluder_mesh_blocks():
     assert r.method == "focused" and "occluders" in r.decisions["visibility"]
 
 
+@pytest.mark.slow
 def test_spiral_self_shadowing_against_brute_force():
     """The bundled spiral CFL seen from three desk points: focused and hemicube agree with an
     independent ray-traced quadrature (references/brute_force.py, its own stated error), while the

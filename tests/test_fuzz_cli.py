@@ -350,6 +350,7 @@ def test_subprocess_warning_path(tmp_path, text):
     assert "Warning:" not in err and "warnings.warn" not in err, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig,code_expected", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_subprocess_signal_path(tmp_path, sig, code_expected):
     v, t = box((0.3, 0.3, 0.05))

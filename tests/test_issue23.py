@@ -261,6 +261,7 @@ def _interrupt(args, delay_s, sig, cwd):
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [0.2, pytest.param(4.0, marks=pytest.mark.xfail(
     strict=False, reason="open: a pool worker can still begin a traceback ('Process SpawnPoolWorker-1: "
                          "Traceback ...', cut off by the pool's terminate) when Ctrl-C reaches it while "
@@ -279,6 +280,7 @@ def test_ctrl_c_during_the_office_scene(tmp_path, delay_s):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_sigterm_during_irradiance(folder):
     code, err = _interrupt(irr(folder, "--method", "focused", "--resolution", "1024"), 3.0, signal.SIGTERM,
                            folder)
@@ -485,6 +487,7 @@ def _floor_scene(folder, floor_name="Floor"):
     return folder / "s.toml"
 
 
+@pytest.mark.slow
 def test_scene_with_a_251_character_receiver_name(folder, capsys):
     """The scene's files <name>.csv and <name>.png of 251 characters: written (their temporaries fit
     NAME_MAX)."""

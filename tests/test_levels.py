@@ -63,6 +63,7 @@ def test_a_level_keeps_the_closed_cubes_mean(monkeypatch, rho):
     assert abs(r.balance_error) < 1e-9 * 1e4
 
 
+@pytest.mark.slow
 def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch):
     """The search (LEVEL None) on the cube at 0.5 m patches (1,728; levels 4, 3, 2 have 108, 192,
     432 shooting patches; LEVEL_MIN_SHOOTERS set to 100 so that it starts at 4), accuracy 0.065

@@ -124,6 +124,7 @@ def _two_lamps_room(rho_lamp=0.0):
     return Scene(objs)
 
 
+@pytest.mark.slow
 def test_identical_lamps_absorb_identical_flux():
     """Two translated copies of one lamp, mirror images of each other in the room: each absorbs
     its own light by the same lines (its self fraction, to rounding) and the room's reflections
@@ -176,6 +177,7 @@ def _black_room_spiral():
     return Scene(objs)
 
 
+@pytest.mark.slow
 def test_the_first_bounce_keeps_the_direct_stages_split_among_objects():
     """Away from the lamp's near field the first bounce is scaled to the lamp side's flux by one
     factor per lamp, not per object: the lines' split among the objects is quantised by their

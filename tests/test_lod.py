@@ -60,6 +60,7 @@ def test_cells_holding_one_vertex_each_give_the_mesh_itself():
     assert np.abs(analytic_e(v[t], p, n) / analytic_e(m.corners, p, n) - 1).max() < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cells", [10, 6, 4])
 def test_clustering_keeps_a_sphere_and_its_flux(cells):
     """Cells of R / cells: (1) every coarse vertex lies in its cluster's cell, and the quadric point of
@@ -91,6 +92,7 @@ def reference(lamp, p, n):
     return runs[1], float(np.sqrt(np.mean((runs[0] / runs[1] - 1) ** 2)))
 
 
+@pytest.mark.slow
 def test_lod_on_a_fine_lamp_is_measured_within_the_tolerance():
     """spiral_3t_p22_open_fine (19,488 triangles) over a 10 x 11 desk 0.5 m below and 3 receivers near
     the lamp, auto at 0.005: the far receivers get a coarse mesh (decided and reported), the near
@@ -126,6 +128,7 @@ def test_lod_on_a_fine_lamp_is_measured_within_the_tolerance():
     assert on.form_factor == pytest.approx(on.irradiance, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_small_lamps_hand_settings_and_non_uniform_emitters_keep_the_fine_mesh():
     p, n = desk_grid_points(nx=10, ny=11)
     small = compute_irradiance(ZOO["stick_2u_open_coarse"](), p, n, exitance_w_m2=1.0, tolerance=0.005)
@@ -146,6 +149,7 @@ def test_small_lamps_hand_settings_and_non_uniform_emitters_keep_the_fine_mesh()
         compute_irradiance(lamp, p, n, exitance_w_m2=1.0, emitter_lod=-1.0)
 
 
+@pytest.mark.slow
 def test_the_command_line_decides_once_and_its_workers_replay_it(tmp_path):
     """`irradiance --workers 2` on the fine lamp (written with 9 decimals, so the mesh is the same to
     1e-9 m): the parent decides the level of detail, both workers use it (their receivers summed in

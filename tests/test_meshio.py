@@ -327,6 +327,7 @@ def test_points_csv_quoted_cells(tmp_path):
     assert pts.tolist() == [[0.5, 1.0, 2.0]]
 
 
+@pytest.mark.slow
 def test_points_csv_locales_cli_same_result_in_input_order(tmp_path):
     """Through the command: both locales give byte-identical results, rows in the input's order, and
     extra columns give one warning line."""

@@ -117,6 +117,7 @@ def unoccluded(H, points, method, n):
     return ff(H, None, points, "focused" if method == "auto" else method, n)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("H", LAMP_HEIGHTS)
 @pytest.mark.parametrize("method,n", METHODS)
 @pytest.mark.parametrize("shape", SHAPES)
@@ -135,6 +136,7 @@ def _not_in_the_way(shape, h, H):
     yield "behind the lamp", mesh(v + [0, 0, H - v[:, 2].min() + 0.001], t, "occluder")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("H", LAMP_HEIGHTS)
 @pytest.mark.parametrize("method,n", METHODS)
 @pytest.mark.parametrize("shape", SHAPES)
@@ -191,6 +193,7 @@ def aliasing_tol(view, n, H):
     return 4 * np.sqrt(p / 12) * pixel ** 2 / np.pi
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("H", LAMP_HEIGHTS)
 @pytest.mark.parametrize("shape", SHAPES)
 def test_reference_quadrature_matches_the_closed_form(shape, H):
@@ -238,6 +241,7 @@ def spiral():
     return spiral_cfl()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ("auto", "focused", "hybrid", "hemicube"))
 def test_issue_13_spiral_over_a_floor_with_a_plate(spiral, method):
     """The issue's scene: the spiral 2.3 m above floor points, an opaque 0.6 x 0.6 m plate at
@@ -269,6 +273,7 @@ def test_issue_13_spiral_over_a_floor_with_a_plate(spiral, method):
         np.testing.assert_array_equal(lit.irradiance[off], free[off], err_msg=f"{method} plate at {z} m")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ("hybrid", "focused", "hemicube"))
 def test_receiver_inside_a_closed_box_near_the_spiral(spiral, method):
     """Receivers 1.2-1.95 lamp radii from the spiral's centre (so focused and hybrid use their hemicube)

@@ -103,6 +103,7 @@ def test_error_estimate_is_honest():
     assert actual <= 2.0 * est and est <= 3.0 * actual, (actual, est)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("segments", [48, 96, 192])
 def test_paraboloid_beam_converges_with_facets(segments):
     """A sphere of radius 8 mm (icosphere, level 4) at the focus of the paraboloid (f = 50 mm);
@@ -150,6 +151,7 @@ def test_lamp_in_transmitting_sphere(lamp_rho):
         assert res.lor < 0.5 / 0.55 - 0.005  # the lamp's re-absorption is in it
 
 
+@pytest.mark.slow
 def test_disk_under_clear_pane():
     v, t = cf.disk_mesh(np.zeros(3), np.array([0, 0, 1.0]), 0.05, 96)
     lamp = _mesh(v, t, "lamp")
@@ -182,6 +184,7 @@ def test_lossless_everything_balances():
     assert abs(res.flux_out + res.truncated - res.flux_emitted) < 1e-9 * res.flux_emitted
 
 
+@pytest.mark.slow
 def test_bare_lamp_against_photometry():
     """No optics at all: the backward views of the bundled spiral agree with photometry.py's
     z-buffered orthographic views (another rasteriser): within 0.6 % of I_max RMS at resolution
@@ -228,6 +231,7 @@ def test_plain_scenes_stay_lambertian():
             assert m.is_lambertian and m.front.reflectance == o.get("reflectance", 0.0)
 
 
+@pytest.mark.slow
 def test_tolerance_trades_time_for_accuracy():
     """A tolerance picks the resolution and the rays from a pilot; the result meets it against the
     closed form (table RMS over I_max, LOR against its closed form through the replicates' SE)."""

@@ -53,6 +53,7 @@ def _covered_scene(tau=0.5, rho=0.45):
     return Scene(objects=objs), ref, (lamp, globe)
 
 
+@pytest.mark.slow
 def test_scene_photometry_goes_through_the_optics():
     scene, ref, _ = _covered_scene()
     run = api.scene_photometry(scene=scene, settings=SolveSettings(),
@@ -73,6 +74,7 @@ def test_without_the_cover_nothing_gets_out():
     assert _covered_scene()[1] > 0.8
 
 
+@pytest.mark.slow
 def test_photometry_command_writes_the_files(tmp_path):
     _, ref, (lamp, globe) = _covered_scene()
     _write_obj(tmp_path / "lamp.obj", lamp)
@@ -119,6 +121,7 @@ def _tube_scene(specular=0.8, d=50.0, th=(0.0, 10.0, 25.0, 40.0), ph=(0.0, 30.0,
     return Scene(objects=objs, grids=[grid]), ref
 
 
+@pytest.mark.slow
 def test_scene_grid_lit_through_mirrors():
     """E on far grid points = I(direction) / d^2 (closed form). Tolerance 1 %: the far field's error
     at a finite distance is set by the images' structure, not (size / d)^2: seen from d on the axis

@@ -68,6 +68,7 @@ def test_flux_integral_exact_for_linear_in_cos():
     assert abs(flux_integral(g, disk) - np.pi) < 1e-12
 
 
+@pytest.mark.slow
 def test_sphere_lamp_is_isotropic():
     lamp = _mesh(sphere_mesh((0.3, -0.2, 1.0), 0.04, 3, scale="area"))
     r = compute_photometry(lamp, method="zbuffer", flux_lm=FLUX, c_step_deg=30, gamma_step_deg=10, resolution=64)
@@ -79,6 +80,7 @@ def test_sphere_lamp_is_isotropic():
     np.testing.assert_allclose(r.photometric_centre, [0.3, -0.2, 1.0], atol=1e-3)
 
 
+@pytest.mark.slow
 def test_flat_disk_cosine_one_sided():
     rad = 0.05
     lamp = _mesh(disk_mesh((0, 0, 0), (0, 0, -1), rad, 64))  # faces down, emits from the front only
@@ -94,6 +96,7 @@ def test_flat_disk_cosine_one_sided():
     assert abs(r.beam_angle_deg - 120.0) < 1.0  # cos = 0.5 at 60 degrees either side
 
 
+@pytest.mark.slow
 def test_capped_cylinder():
     rad, h, seg = 0.02, 0.06, 64
     lamp = _mesh(cylinder_mesh((0, 0, -h / 2), (0, 0, h / 2), rad, seg, scale="perimeter"))
@@ -112,6 +115,7 @@ def mesh_area(m):
     return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1).sum()
 
 
+@pytest.mark.slow
 def test_rotated_box_orientation():
     """A bar along x, tilted (Ry 20, then Rz 30), closed and convex: each pair of opposite faces
     shows one face, I(d) = L (A_1 |d.e1| + A_2 |d.e2| + A_3 |d.e3|), e_k the bar's rotated axes
@@ -132,6 +136,7 @@ def test_rotated_box_orientation():
     assert r.symmetry == "none"
 
 
+@pytest.mark.slow
 def test_tilted_panel_maximum_in_predicted_plane():
     # a one-sided panel facing (C, gamma) = (120, 30): the maximum is along its normal, written out
     # here by hand (not with type_c_direction, so that a wrong convention there cannot cancel out)
@@ -155,6 +160,7 @@ def test_box_symmetries_detected_and_chosen():
     assert np.abs(q.intensity_cd - r.intensity_cd).max() < 0.01 * r.max_intensity_cd
 
 
+@pytest.mark.slow
 def test_self_shadowing_lamp_flux_equals_escape():
     """Two independent computations of the flux leaving a self-shadowing spiral: the integral of
     the far-field table (orthographic views, this module) and escape x emitted (hemicube form
@@ -170,6 +176,7 @@ def test_self_shadowing_lamp_flux_equals_escape():
     assert abs(r.efficiency - e.escape_fraction) < tol, (r.efficiency, e.escape_fraction, tol)
 
 
+@pytest.mark.slow
 def test_auto_method_and_analytic():
     """auto: analytic for a convex lamp (exact: the icosphere's I(d) = L sum A max(0, n . d) is
     the z-buffer's answer without pixels), the z-buffer for a lamp that shadows itself."""
@@ -249,6 +256,7 @@ def _write_box(path, size=(0.04, 0.02, 0.01)):
     write_obj(path, _box(size))
 
 
+@pytest.mark.slow
 def test_cli_writes_every_file(tmp_path):
     import json
     from solver.formats.ies import expand_ies, read_ies
@@ -282,6 +290,7 @@ def test_cli_writes_every_file(tmp_path):
     assert rel.returncode == 0 and read_ies(tmp_path / "rel.ies").lumens_per_lamp == 500
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, msg", [
     (["--c-step", "7"], "divide 360"), (["--symmetry", "diagonal"], "invalid choice"),
     (["--flux-lm", "-3"], "positive"), (["--png", "{tmp}/o.jpg"], "must end in .png"),
@@ -346,6 +355,7 @@ def test_progress_and_cancel():
                            progress=lambda d, t: False)
 
 
+@pytest.mark.slow
 def test_irradiance_cli_far_field(tmp_path):
     """`irradiance --far-field 0.01`: the receivers beyond the photometric distance are looked up
     (counted in the JSON decisions) and agree with the plain run within that 1 %."""

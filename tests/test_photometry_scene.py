@@ -47,6 +47,7 @@ def _solve(sc):
                                          tolerance=1e-5, lamp_samples=0))
 
 
+@pytest.mark.slow
 def test_flux_out_is_the_scenes_escaped_flux():
     """Tolerance 2 % of the escaped flux: the hemicube 64 exchange's factors are within about 1 %
     (the delta form factors' pixel error at 64 on patches a few pixels wide, Cohen &
@@ -62,6 +63,7 @@ def test_flux_out_is_the_scenes_escaped_flux():
     assert dark.flux_out < 0.9 * r.flux_out
 
 
+@pytest.mark.slow
 def test_black_reflector_is_the_lamp_with_an_occluder():
     """rho = 0: every patch's radiosity is 0 and the table is the lamp's with the reflector as an
     occluder. Tolerance 1 % of I_max per direction: the two renders differ only in their pixel grids
@@ -74,6 +76,7 @@ def test_black_reflector_is_the_lamp_with_an_occluder():
     assert r.flux_out == pytest.approx(ref.flux_out, rel=0.01)
 
 
+@pytest.mark.slow
 def test_cli_scene_sources(tmp_path):
     """--scene alone, or --emitter with a flux: anything else is one error line, exit 2, no file."""
     from solver.formats.meshio import write_obj

@@ -34,6 +34,7 @@ def reference(lamp):
     return compute_photometry(lamp, resolution=256, **KW).intensity_cd
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tol", [0.02, 0.005])
 def test_tolerance_is_met_and_bounded(lamp, reference, tol):
     r = compute_photometry(lamp, tolerance=tol, **KW)
@@ -54,6 +55,7 @@ def test_resolution_by_hand_is_kept_and_estimated(lamp):
         compute_photometry(lamp, tolerance=2.0, **KW)
 
 
+@pytest.mark.slow
 def test_cli_tolerance(tmp_path, lamp):
     from solver.formats.meshio import write_obj
     write_obj(tmp_path / "lamp.obj", lamp)
@@ -70,6 +72,7 @@ def test_cli_tolerance(tmp_path, lamp):
     assert r.returncode == 2 and "error:" in r.stderr and not (tmp_path / "b.ies").exists()
 
 
+@pytest.mark.slow
 def test_tolerance_out_of_reach_gives_the_top_and_a_warning():
     """A bright 1 cm cube on a dark 1 m plate (patch exitance 0 there), as the luminaire of
     `photometry --scene` is a small lamp in a large reflector: the table's window spans the plate,

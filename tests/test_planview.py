@@ -302,6 +302,7 @@ def test_value_chart_prints_the_input_values_where_the_points_lie(lo, hi, decima
     assert "96 points" in [lb.text for lb in pic.labels]
 
 
+@pytest.mark.slow
 def test_a_crowded_chart_falls_back_to_the_interpolated_colours():
     x, y = np.meshgrid(np.linspace(0, 4, 41), np.linspace(0, 3, 31))
     pts = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], 1)

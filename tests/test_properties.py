@@ -146,6 +146,7 @@ def ff(method, em, pts, nrm, resolution=RES, **kw):
 # bounds
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=100, **SETTINGS)
 @given(scenes())
 def test_form_factors_nonnegative_and_sum_at_most_one(scene):
@@ -179,6 +180,7 @@ def convex_polygons(draw):
     return poly, tri, draw(directions())
 
 
+@pytest.mark.slow
 @settings(max_examples=150, **SETTINGS)
 @given(convex_polygons())
 def test_analytic_sum_at_most_one_for_a_planar_polygon(case):
@@ -272,6 +274,7 @@ def aliasing_bound(area, perim, n_res):
     return 4 * np.sqrt(perim * px / 12) / (area * px * px)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, **SETTINGS)
 @given(patch_pairs())
 def test_reciprocity_between_patches(pair):
@@ -299,6 +302,7 @@ def test_reciprocity_between_patches(pair):
 # invariance under rigid motions and scaling
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=60, **SETTINGS)
 @given(scenes(), vectors(-1e4, 1e4))
 def test_translation_invariance(scene, shift):
@@ -310,6 +314,7 @@ def test_translation_invariance(scene, shift):
         np.testing.assert_allclose(fb, fa, rtol=1e-9, atol=1e-13, err_msg=method)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, **SETTINGS)
 @given(scenes(), st.sampled_from(range(24)), vectors(-3, 3))
 def test_rotation_invariance_cube_group(scene, k, shift):
@@ -353,6 +358,7 @@ def facing_quads(draw):
     return q, n
 
 
+@pytest.mark.slow
 @settings(max_examples=60, **SETTINGS)
 @given(facing_quads(), rotations())
 def test_rotation_invariance_general(case, rot):
@@ -370,6 +376,7 @@ def test_rotation_invariance_general(case, rot):
             assert abs(fb - fa) <= tol, method
 
 
+@pytest.mark.slow
 @settings(max_examples=60, **SETTINGS)
 @given(scenes(), st.floats(-3, 3))
 def test_scaling_lengths_scales_irradiance(scene, log_s):
@@ -392,6 +399,7 @@ def test_scaling_lengths_scales_irradiance(scene, log_s):
 # convergence in resolution
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=60, **SETTINGS)
 @given(facing_quads())
 def test_hemicube_error_falls_with_resolution(case):
@@ -472,6 +480,7 @@ def occluded_scenes(draw):
 # subnormal, and raster.py's per-vertex projection 1 / w overflows (a RuntimeWarning). That value is
 # used only by pairs wholly beyond the near plane, which such a vertex is not; the outputs are
 # checked finite (ff) and the warning is silenced here.
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @settings(max_examples=60, **SETTINGS)
 @given(occluded_scenes())

@@ -116,6 +116,7 @@ def balance_sum(r):
 # enclosures with exact answers
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho", [0.5, 0.8])
 def test_closed_cube_area_mean_matches_closed_form(rho):
     r = solve_scene(cube_scene(rho), SolveSettings(lamp_samples=0))
@@ -146,6 +147,7 @@ def test_closed_cube_area_mean_matches_closed_form(rho):
     assert balance_sum(r) == pytest.approx(1e4, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_tight_tolerance_closes_the_gap():
     r = solve_scene(cube_scene(0.8), SolveSettings(tolerance=1e-7, lamp_samples=0, max_iterations=500))
     mean = r.absorbed_flux["Room"] / (0.2 * 96.0)
@@ -160,6 +162,7 @@ def test_tight_tolerance_closes_the_gap():
     assert r.residual_flux < 1e-7 * 1e4 and r.converged
 
 
+@pytest.mark.slow
 def test_iteration_cap_and_tolerance_are_respected():
     r = solve_scene(cube_scene(0.8), SolveSettings(max_iterations=3, lamp_samples=0))
     assert r.iterations == 3 and not r.converged
@@ -171,6 +174,7 @@ def test_iteration_cap_and_tolerance_are_respected():
         assert r.residual_flux / 0.5 >= tol * 1e4 * 0.999
 
 
+@pytest.mark.slow
 def test_black_room_absorbs_everything():
     """CIE 171:2006 5.4: all flux is absorbed; Phi / 6 per face of the cube."""
     r = solve_scene(cube_scene(0.0, patch=0.25), SolveSettings(lamp_samples=0))
@@ -188,6 +192,7 @@ def test_black_room_absorbs_everything():
         assert float((rec.e[sel] * rec.areas[sel]).sum()) == pytest.approx(1e4 / 6, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_integrating_sphere_per_point():
     rho, phi, radius = 0.8, 1000.0, 0.5
     shell = icosphere(radius, 3, inward=True, name="Sphere")
@@ -205,6 +210,7 @@ def test_integrating_sphere_per_point():
     assert np.abs(r.grids[0].e_indirect / b - 1).max() < 0.02
 
 
+@pytest.mark.slow
 def test_sphere_with_port_emitter_re_emits():
     """Emitting inner wall of reflectance rho, port fraction p: escape p / (1 - rho (1 - p))."""
     shell = icosphere(0.5, 2, inward=True)
@@ -294,6 +300,7 @@ def test_every_rho_zero_gives_the_direct_numbers_exactly():
         np.testing.assert_array_equal(a.e, b.e)
 
 
+@pytest.mark.slow
 def test_two_lamps_give_the_sum_of_each_alone():
     st = SolveSettings(method="hemicube", resolution=64, lamp_samples=16)
     both = solve_scene(room_scene(lamps=((0.8, 1.5), (2.2, 1.5)), patch=1.0), st)
@@ -314,6 +321,7 @@ def test_two_lamps_give_the_sum_of_each_alone():
     assert both.emitted_flux == pytest.approx(2000.0)
 
 
+@pytest.mark.slow
 def test_table_shadows_the_floor_and_reflections_fill_it():
     r = solve_scene(room_scene(), SolveSettings(method="hemicube", resolution=64, lamp_samples=32))
     floor = r.receivers[0]
@@ -337,6 +345,7 @@ def test_table_shadows_the_floor_and_reflections_fill_it():
     assert abs(r.balance_error) < 0.02 * 1000.0
 
 
+@pytest.mark.slow
 def test_reciprocity_of_item_buffer_rows():
     """A_i F_ij = A_j F_ji for the hemicube item buffer's patch factors in an empty room (partial
     occlusion makes centre-point factors non-reciprocal by any amount), over pairs at least 5 patch
@@ -371,6 +380,7 @@ def test_reciprocity_of_item_buffer_rows():
     assert asym[256] < asym[64] / 2.5 and asym[256] < 0.08
 
 
+@pytest.mark.slow
 def test_against_an_independent_path_tracer():
     """Grid at 0.85 m in the room with a table: hemilux (hybrid direct: exact analytic factors times
     z-buffer visibility; exchange hemicube 64, 0.35 m patches) against references/path_tracer.py (no
@@ -390,6 +400,7 @@ def test_against_an_independent_path_tracer():
     assert np.abs(g.e_indirect - ei).mean() <= 0.05 * ei.mean() + 3 * se.mean()
 
 
+@pytest.mark.slow
 def test_convergence_in_patch_size_and_resolution():
     """The indirect grid illuminance converges: differences shrink as the patches halve and the
     exchange hemicube doubles."""
@@ -410,6 +421,7 @@ def test_convergence_in_patch_size_and_resolution():
     assert np.abs(res[32] - res[128]).mean() < 0.03 * res[128].mean()
 
 
+@pytest.mark.slow
 def test_memory_budget_streams_rows_with_the_same_answer():
     sc = room_scene(patch=1.2)
     a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16))
@@ -422,6 +434,7 @@ def test_memory_budget_streams_rows_with_the_same_answer():
     assert a.iterations == b.iterations
 
 
+@pytest.mark.slow
 def test_workers_give_the_same_numbers():
     sc = room_scene(patch=1.2)
     a = solve_scene(sc, SolveSettings(method="hemicube", resolution=64, lamp_samples=16), workers=1)
@@ -431,6 +444,7 @@ def test_workers_give_the_same_numbers():
         np.testing.assert_allclose(x.e, y.e, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_cancel_and_bad_input():
     calls = []
 
@@ -488,6 +502,7 @@ def lamp_in_room(patch=1.0):
     return sc
 
 
+@pytest.mark.slow
 def test_stand_in_keeps_the_answers_of_the_fine_mesh(monkeypatch):
     """The lamp only absorbs and blocks in the exchange; far rows see a stand-in of at most 300
     triangles. Derived tolerance: in a row that uses it, no factor to the lamp nor any factor the
@@ -555,6 +570,7 @@ def test_stand_in_keeps_the_answers_of_the_fine_mesh(monkeypatch):
         assert (np.abs(x.e_indirect - y.e_indirect) <= f * b_max + rel * y.e_indirect + 1e-9).all()
 
 
+@pytest.mark.slow
 def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
     """Points whose cone to the lamp's bounding sphere misses an occluder's bounding sphere run
     without it: the same numbers as compute_irradiance with every occluder (only the rounding of a
@@ -580,6 +596,7 @@ def test_direct_stage_leaves_out_occluders_that_cannot_cover_the_lamp():
         np.testing.assert_allclose(rec.e_direct, ref, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_accuracy_picks_the_resolution_and_its_estimate_is_honest():
     """accuracy = 0.02 on two coarse spirals (no reflection: E = E_direct): against a converged
     reference (focused 128: about 0.05 % on the spiral, a tenth of the error measured here) the

@@ -67,6 +67,7 @@ def test_subdivided_square_covers_the_same_pixels(monkeypatch, single):
     assert np.abs(f1 / f2 - 1).max() < 1e-12, f1 / f2 - 1
 
 
+@pytest.mark.slow
 def test_turned_focused_grid_on_a_lying_stick():
     """The lying 3U stick seen from the desk: its legs are straight edges along world axes. With the
     focused image tied to the world axes they fell along pixel rows and every edge pixel erred alike

@@ -39,6 +39,7 @@ def _same(a, b):
     np.testing.assert_allclose(a.v[hit], b.v[hit], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_against_brute_force(scene):
     corners, bvh = scene
     rng = np.random.default_rng(3)

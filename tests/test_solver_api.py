@@ -37,6 +37,7 @@ def middle_ring_ff(method, m, resolution=None, every=1):
     return r.irradiance.mean()
 
 
+@pytest.mark.slow
 def test_parallel_tubes_two_dimensional_closed_form():
     """Modest #35, r = 1, s = 1: F = 0.1106959696. The ring at mid-length of a 400 r tube misses the
     light beyond 200 r, a cos-weighted fraction of about (3/200)^2 / 2 = 1e-4; the prism's polygon
@@ -59,6 +60,7 @@ def twin_tubes():
     return mesh(np.vstack([v1, v2]), np.vstack([t1, t2 + len(v1)]))
 
 
+@pytest.mark.slow
 def test_escape_twin_tubes(twin_tubes):
     """compute_escape: each patch of one tube sees only the other tube, and both are convex, so
     analytic is exact for the mesh; the hemicube must agree within its aliasing error (the other
@@ -89,6 +91,7 @@ def test_convex_emitter_escapes_fully(shape):
         assert e.self_form_factor == 0.0 and e.escape_fraction == 1.0
 
 
+@pytest.mark.slow
 def test_spiral_escape_in_published_range():
     """The bundled spiral intercepts 30-45 % of its own light (a Monte Carlo estimate on
     comparable spirals; 0.40 by the exact global lines, tests/test_lines.py); hemicube and hybrid agree with each other within 1 %."""
@@ -104,6 +107,7 @@ def test_spiral_escape_in_published_range():
 # invariants
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_form_factors_bounded_on_lamp():
     from solver.core.lamps import spiral_cfl
     lamp = spiral_cfl()
@@ -117,6 +121,7 @@ def test_form_factors_bounded_on_lamp():
         assert np.isfinite(r.irradiance).all()
 
 
+@pytest.mark.slow
 def test_reciprocity_between_patches():
     """A_i F_ij = A_j F_ji for two tilted unit squares, each factor the area average of the point
     factors over a 12 x 12 Gauss-Legendre grid (analytic to 1e-9; hemicube within its error)."""

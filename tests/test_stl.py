@@ -142,6 +142,7 @@ def test_blender_capped_tube_closed_open_tube_not(blender):
     assert not is_closed(read_mesh(blender / "open.stl"))
 
 
+@pytest.mark.slow
 def test_blender_mm_units_cli(blender, tmp_path):
     """STL in millimetres with --unit mm (points in mm too) = the OBJ in metres."""
     write_points(tmp_path / "pts_mm.csv", POINTS, NORMALS, scale=1000.0)
@@ -202,6 +203,7 @@ def test_truncated_binary_refused_exit_2(blender, tmp_path):
     assert not (tmp_path / "r.csv").exists()
 
 
+@pytest.mark.slow
 def test_blender_stl_as_receiver_mesh(blender, tmp_path):
     """--receivers takes an STL mesh (the extension check in the irradiance command)."""
     from solver.formats.meshio import write_obj

@@ -104,6 +104,7 @@ def variant_kwargs(row: dict) -> dict:
 # a local cluster
 
 
+@pytest.mark.slow
 @needs_dask
 def test_local_sweep_equals_single_runs_and_rerun_skips(tmp_path):
     sweep = write_sweep(tmp_path, sweep_text())
@@ -161,6 +162,7 @@ def test_local_sweep_equals_single_runs_and_rerun_skips(tmp_path):
     assert not {row["id"] for row in rows} & {row["id"] for row in read_results(out)}
 
 
+@pytest.mark.slow
 @needs_dask
 def test_local_cluster_workers(tmp_path, monkeypatch):
     """Every port on 127.0.0.1, one thread per worker, and without Dask's MALLOC_TRIM_THRESHOLD_
@@ -175,6 +177,7 @@ def test_local_cluster_workers(tmp_path, monkeypatch):
         assert set(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == {None}
 
 
+@pytest.mark.slow
 @needs_dask
 def test_failing_variant_is_recorded_and_the_others_finish(tmp_path, capsys):
     from solver.cli import main
@@ -281,6 +284,7 @@ def _busy_worker(client, timeout=60):
 SLOW_ESCAPE = {"max_samples": 300, "resolution": 64}  # 0.5-1 s per variant on this machine
 
 
+@pytest.mark.slow
 @needs_dask
 def test_scheduler_cluster_survives_a_killed_worker(tmp_path):
     sweep = write_sweep(tmp_path, sweep_text(escape=SLOW_ESCAPE))
@@ -409,6 +413,7 @@ def test_missing_features_are_refused_up_front(tmp_path, capsys, key, value):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @needs_dask
 def test_unusable_scheduler_and_options(tmp_path, capsys, monkeypatch):
     from solver import sweep as engine
@@ -459,6 +464,7 @@ def test_pareto_front():
     assert pareto_front([(1.0, 1.0)]) == [0]
 
 
+@pytest.mark.slow
 @needs_dask
 def test_photometry_columns(tmp_path):
     from solver import sweep as engine

@@ -172,6 +172,7 @@ def test_mirror_tube_against_ray_tracing(theta_deg, phi_deg):
     assert abs(ref1 - mc) <= 5 * se1 + 1e-12, (ref1, mc, se1)
 
 
+@pytest.mark.slow
 def test_mirror_slot_and_angle_dependence():
     th = np.radians(55.0)
     slot = ro.mirror_channel_intensity(th, 0.0, 0.1, 0.3, 0.85, length=2.0)

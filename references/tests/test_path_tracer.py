@@ -66,6 +66,7 @@ def test_boxes_give_the_brute_force_hits_on_a_random_scene():
     assert (ib >= 0).mean() > 0.95  # the closing box: nearly every ray hits something
 
 
+@pytest.mark.slow
 def test_boxes_give_the_brute_force_hits_on_the_office_lamp():
     corners = np.concatenate([read_obj(OFFICE / "spiral_1.obj"), read_obj(OFFICE / "ballast_1.obj")])
     lo, hi = corners.min((0, 1)), corners.max((0, 1))
@@ -123,6 +124,7 @@ def _lamp_and_plate():
     return Scene(np.concatenate([lamp, plate]), [0, 0, 0.8, 0.8], [1000.0, 1000.0, 0, 0])
 
 
+@pytest.mark.slow
 def test_direct_part_against_the_closed_form_and_mis_against_plain_next_event():
     sc = _lamp_and_plate()
     pts = np.array([[0.0, 0.0, 0.0], [-0.3, 0.2, 0.0], [0.2, -0.1, 0.3]])
@@ -138,6 +140,7 @@ def test_direct_part_against_the_closed_form_and_mis_against_plain_next_event():
                   <= 4 * np.hypot(mis["se_indirect"], plain["se_indirect"]))
 
 
+@pytest.mark.slow
 def test_russian_roulette_changes_nothing_but_the_noise():
     """A closed box (rho 0.7, so paths bounce ~3 times) with a small ceiling emitter: roulette
     after 1 bounce against none within the first 30 bounces (0.7^30 = 2e-5 of the light left
@@ -179,6 +182,7 @@ def _lamp_under_ballast(guide):
                  guide=[np.arange(k, k + 12)] if guide else None)
 
 
+@pytest.mark.slow
 def test_bounces_aimed_at_a_bright_reflector_keep_the_expectation():
     """Every bounce aiming at the ballast with probability 0.25 (the weights of the next-event
     estimates then use the mixture's density): the same E as plain cosine bounces within 4

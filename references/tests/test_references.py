@@ -438,6 +438,7 @@ def test_perpendicular_rectangles_is_integral_of_element_factor():
         assert abs(val / float(cf.perpendicular_rectangles_common_edge(h, l, w)) - 1) < 1e-6
 
 
+@pytest.mark.slow
 def test_cylinder_formula_against_fine_prism():
     """#15 against exact Lambert over a 2048-sided prism (faceting error ~ 2e-7)."""
     for h, l in [(2, 1), (1.5, 2), (5, 10)]:
@@ -528,6 +529,7 @@ def test_cylinder_mesh_properties():
             assert abs(per - 2 * math.pi) < 1e-12
 
 
+@pytest.mark.slow
 def test_curved_cases_within_documented_faceting():
     c = cf.case_sphere(0.5, 2.0, 1.0, 4)
     assert abs(c.mesh_exact / c.exact - 1) < 1.6e-3
@@ -618,6 +620,7 @@ def test_brute_force_one_sided_and_horizon():
     assert abs(q.value - 1) < 1e-9
 
 
+@pytest.mark.slow
 def test_brute_force_cylinder_and_disk():
     case = cf.case_cylinder_middle(2, 2, 1, 64, 4)
     q = bf.form_factor_quadrature_mesh(case.point, case.normal, case.vertices, case.triangles)
@@ -643,6 +646,7 @@ def test_malley_stderr_is_calibrated():
     assert 0.4 < ratio < 1.6
 
 
+@pytest.mark.slow
 def test_concentric_cylinder_factors_by_brute_force():
     """#45 and #44 (not OpenViewFactor's F22) by Malley point factors integrated along the axis
     (faceting ~1e-4 at 96 segments; Malley stderr ~1e-4 per point)."""
