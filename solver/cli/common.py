@@ -254,13 +254,7 @@ def check_output(path, kind: str, inputs) -> Path:
     p = output.check_name(path, kind)
     if p.is_dir():
         raise SolverError(f"{kind} {p}: is a folder")
-    folder = p.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    if not folder.is_dir():
-        raise SolverError(f"{kind} {p}: {str(folder)!r} is a file, not a folder")
-    if not os.access(folder, os.W_OK):
-        raise SolverError(f"{kind} {p}: folder {str(folder)!r} is not writable")
+    _check_nearest_folder(f"{kind} {p}", p.parent)
     for src in inputs:
         if Path(src).resolve() == p.resolve():
             raise SolverError(f"{kind} {p} would overwrite the input {src}")
@@ -277,14 +271,19 @@ def check_out_folder(path) -> Path:
     out = Path(text)
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {out}: is a file, not a folder")
-    folder = out
+    _check_nearest_folder(f"--out {out}", out)
+    return out
+
+
+def _check_nearest_folder(label: str, folder: Path) -> None:
+    """folder, or its nearest existing parent (what a write would create the rest under), is a
+    writable folder; else one SolverError starting with label."""
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent
     if not folder.is_dir():
-        raise SolverError(f"--out {out}: {str(folder)!r} is a file, not a folder")
+        raise SolverError(f"{label}: {str(folder)!r} is a file, not a folder")
     if not os.access(folder, os.W_OK):
-        raise SolverError(f"--out {out}: folder {str(folder)!r} is not writable")
-    return out
+        raise SolverError(f"{label}: folder {str(folder)!r} is not writable")
 
 
 def check_outputs(outputs: dict, inputs) -> None:
