@@ -14,7 +14,7 @@ Yields ("far field", done, total) and ("direct", done, total).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +29,12 @@ from ..farfield import near_far_estimate as near_and_far
 from ..farfield import compute_irradiance_far, declined, plan_steps
 
 MIN_GROUP = 64  # a group of fewer points runs with every occluder (one job fewer)
+# with grid points, the receivers' patches' accuracy over the scene's: their direct flux only feeds the
+# interreflections, scaled to the lamp side's flux, so its redistribution error reaches a point averaged
+# over the patches it sees. Measured on blend_scenes/room (the exchange at factor 4, 744 shooting patches):
+# patches at 0.02 (4 x 0.005) move the grid's E by 0.021 % RMS, at 0.05 by 0.052 % (docs/benchmarks.md)
+PATCH_ACCURACY_FACTOR = 4.0
+MAX_PATCH_ACCURACY = 0.05  # never looser than this (the pictures show the patches)
 
 
 class DirectJob(NamedTuple):
@@ -48,8 +54,9 @@ class DirectRows(NamedTuple):
 @dataclass(frozen=True)
 class EmitterDirect:
     e: np.ndarray  # (P,) this emitter's E_direct at every result point
-    estimate: dict  # its error estimate
+    estimate: dict  # its error estimate (the grid points' when the patches ran at their own accuracy)
     decisions: dict  # its entry in decisions["emitters"]
+    patch_estimate: dict  # the patches' error estimate
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,7 @@ class Direct:
     per_emitter: dict  # emitter name -> (P,) its share
     estimates: dict  # emitter name -> error estimate
     decisions: dict  # emitter name -> decisions
+    patch_estimates: dict  # emitter name -> the patches' error estimate (patch_accuracy)
 
 
 def direct_job(job: DirectJob) -> DirectRows:
@@ -76,24 +84,62 @@ def flux_kwargs(o) -> dict:
 def direct_stage(s, settings, workers, runner):
     """Stage 2 (module docstring): yields progress, returns Direct."""
     e_dir = np.zeros(len(s.all_pts))
-    per, est, dec = {}, {}, {}
+    per, est, dec, p_est = {}, {}, {}, {}
     done, total = 0, len(s.emit_idx) * len(s.all_pts)
     for e in s.emit_idx:
         one, done = yield from _emitter_direct(s, e, settings, workers, runner, done, total)
         e_dir += one.e
         name = s.objs[e].name
-        per[name], est[name], dec[name] = one.e, one.estimate, one.decisions
-    return Direct(e_dir=e_dir, per_emitter=per, estimates=est, decisions=dec)
+        per[name], est[name], dec[name], p_est[name] = one.e, one.estimate, one.decisions, one.patch_estimate
+    return Direct(e_dir=e_dir, per_emitter=per, estimates=est, decisions=dec, patch_estimates=p_est)
 
 
 def _emitter_direct(s, e, settings, workers, runner, done, total):
     """One emitter: its occluders, settings, far-field plan and blocks. Returns (EmitterDirect, done).
     An emitter that reflects leaves out its own patches: their light from it comes from the lamp
-    side's lines (lamp_side.py, membership.py), which also close its balance."""
-    o, objs = s.objs[e], s.objs
+    side's lines (lamp_side.py, membership.py), which also close its balance. With grid points and
+    an accuracy, the patches run at their own, looser accuracy (patch_accuracy); the grid points'
+    decisions and estimate are the emitter's, the patches' are under "patches"."""
+    o = s.objs[e]
     keep = np.nonzero(np.concatenate([s.pat.obj != e, np.ones(len(s.all_pts) - s.n_pat, dtype=bool)]))[0]
-    pts, nrm = s.all_pts[keep], s.all_nrm[keep]
     done += len(s.all_pts) - len(keep)
+    e_all = np.zeros(len(s.all_pts))
+    acc_p = patch_accuracy(s, settings)
+    if acc_p is None:
+        e_all[keep], est, decisions, done = yield from _points_direct(s, e, keep, settings, workers, runner, done, total)
+        p_est = est
+    else:
+        pk, gk = keep[keep < s.n_pat], keep[keep >= s.n_pat]
+        e_all[pk], p_est, p_dec, done = yield from _points_direct(s, e, pk, replace(settings, accuracy=acc_p), workers,
+                                                                 runner, done, total)
+        e_all[gk], est, decisions, done = yield from _points_direct(s, e, gk, settings, workers, runner, done, total)
+        decisions["patches"] = {
+            "accuracy": acc_p, "method": p_dec["method"], "error_estimate": p_est,
+            "far_field": p_dec.get("far_field"),
+            "why": (f"the receivers' patches feed the interreflections and the pictures; the grid points are what "
+                    f"is reported at the accuracy, so the patches run at {PATCH_ACCURACY_FACTOR:g} x it: their "
+                    "direct flux is scaled to the lamp side's exact flux (membership.first_bounce), so only its "
+                    "redistribution among patches reaches the points, averaged over every patch a point sees "
+                    "(estimate: scene error_estimate.patches_direct)")}
+    if len(keep) < len(s.all_pts):
+        decisions["own_patches"] = f"{len(s.all_pts) - len(keep)}: their light from the lamp side's lines"
+    return EmitterDirect(e=e_all, estimate=est, decisions=decisions, patch_estimate=p_est), done
+
+
+def patch_accuracy(s, settings):
+    """The receivers' patches' accuracy when the scene reports grid points (PATCH_ACCURACY_FACTOR x the
+    accuracy, at most MAX_PATCH_ACCURACY), or None: the patches run at the accuracy (no grid points, no
+    accuracy, or no patches)."""
+    if settings.accuracy is None or not s.grids or not s.n_pat or not s.indirect:
+        return None
+    return min(PATCH_ACCURACY_FACTOR * settings.accuracy, MAX_PATCH_ACCURACY)
+
+
+def _points_direct(s, e, idx, settings, workers, runner, done, total):
+    """One emitter at the result points idx (indices into s.all_pts) at settings' accuracy: (E_direct
+    there, estimate, decisions, done)."""
+    o, objs = s.objs[e], s.objs
+    pts, nrm = s.all_pts[idx], s.all_nrm[idx]
     rel = np.concatenate([o.mesh.vertices, pts])
     blockers = [k for k in range(len(objs)) if k != e and can_block(objs[k].mesh, rel, 0.5 * s.d_off)]
     kw, est, d_dec = _direct_settings(o, [objs[k].mesh for k in blockers], pts, nrm, settings)
@@ -131,11 +177,7 @@ def _emitter_direct(s, e, settings, workers, runner, done, total):
             "cover the lamp from there)"),
         "method": "+".join(sorted(f"{m}" + (f" {r}" if r else "") for m, r in meth)),
         "error_estimate": est, **d_dec}
-    if len(keep) < len(s.all_pts):
-        decisions["own_patches"] = f"{len(s.all_pts) - len(keep)}: their light from the lamp side's lines"
-    e_all = np.zeros(len(s.all_pts))
-    e_all[keep] = e_own
-    return EmitterDirect(e=e_all, estimate=est, decisions=decisions), done
+    return e_own, est, decisions, done
 
 
 def _direct_settings(o, occluders, points, normals, settings):

@@ -26,7 +26,8 @@ from ...formfactors.itembuffer import chunk_size, object_rows, targets_context
 from .lamp_rows import lamp_shooter, shoot_lamp
 from . import levels
 from .gather import GatherJob, gather_job
-from .levels import EXCHANGE_SHARE, coarse_level, level_factors, level_members, reconstruct
+from .levels import EXCHANGE_SHARE, ORDER, coarse_level, effective_size, level_factors, level_members, \
+    reconstruct, richardson
 from .standin import coarse_rows, row_targets, stand_in_decisions, stand_ins
 
 EXCHANGE_RESOLUTION = 64  # patch-to-patch hemicube (bench/radiosity.py: ladder in docs/radiosity.md)
@@ -123,13 +124,14 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
     ex_res = settings.exchange_resolution or EXCHANGE_RESOLUTION
     analytic, dec = _form_factor_choice(s, m, ex_res)
     standins = stand_ins(s.objs, s.emit_idx, m.include, s.rho_eff, settings)
-    factors = level_factors(s, m, settings, levels.LEVEL)
+    factors, why = level_factors(s, m, settings, levels.LEVEL)
     fine_targets = targets_context(m.pat.corners)
     if factors:
         shot, alt, run, dec_levels = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors,
                                                           settings, workers, runner)
-        dec["levels"] = dec_levels
+        dec["levels"] = dict(dec_levels, plan=why)
     else:
+        dec["levels"] = {"plan": why}
         run = yield from _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner)
         shot, alt = run.shot, None
     dec.update(run.decisions)
@@ -186,28 +188,35 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
     budget = EXCHANGE_SHARE * settings.accuracy
     report = _reported(s)
     probe = _probe(s, d, m, report, ex_res, analytic, workers)
-    prev, prev_e, steps, run, shot = None, None, [], None, None
+    prev, prev_e, prev_h, steps, run, shot = None, None, None, [], None, None
     for f in factors:
         lv = coarse_level(s, f) if f > 1 else None
+        h = lv.effective_size_m if lv else effective_size(s, 1)
         lm, direct = level_members(s, d, m, lv) if lv else (m, None)
         run = yield from _run(s, d, lm, lamp, standins, analytic, ex_res, settings, workers, runner, f, direct)
         shot = to_fine(s, m, lv, run.shot) if lv else run.shot
         e_ind = yield from probe.indirect(shot, runner)
-        step = {"factor": f, "shooting_patches": int(len(lm.shooters)), "patches": int(lm.n_ex)}
+        step = {"factor": f, "effective_patch_m": h, "shooting_patches": int(len(lm.shooters)),
+                "patches": int(lm.n_ex)}
         if prev_e is not None:
             rel = (e_ind - prev_e) / np.maximum(probe.e_dir + e_ind, 1e-300)
             step["difference_rms"] = float(np.sqrt((probe.weights * rel ** 2).sum() / probe.weights.sum()))
             step["difference_max"] = float(np.abs(rel).max())
+            step["estimate"] = richardson(step["difference_rms"], prev_h, h)
+            step["estimate_max"] = richardson(step["difference_max"], prev_h, h)
         steps.append(step)
-        if prev_e is not None and step["difference_rms"] <= budget:
+        shrinking = len(steps) > 2 and step["difference_rms"] < steps[-2]["difference_rms"]
+        if prev_e is not None and step["estimate"] <= budget and (shrinking or f == 1):
             break
-        prev, prev_e = shot, e_ind
+        prev, prev_e, prev_h = shot, e_ind, h
     dec = {"budget": budget, "measured_at": probe.where, "rule": (
-        f"levels of {factors} x the objects' patch size, coarse to fine, until two successive ones differ "
-        f"by at most the exchange's share {EXCHANGE_SHARE:g} x accuracy (RMS over {probe.where} of the change "
-        "in E_indirect relative to E); the finer is kept, the difference is its estimate"),
-        "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("difference_rms"),
-        "estimate_max": steps[-1].get("difference_max")}
+        f"levels of {factors} x the objects' patch size, coarse to fine, until the finer of two successive "
+        f"ones has an estimated error of at most the exchange's share {EXCHANGE_SHARE:g} x accuracy: their "
+        f"difference (RMS over {probe.where} of the change in E_indirect relative to E) x h2^p / (h1^p - "
+        f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911), once the differences "
+        "shrink from one level to the next; the finer is kept"),
+        "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
+        "estimate_max": steps[-1].get("estimate_max")}
     return shot, prev, run, dec
 
 

@@ -25,8 +25,15 @@ from .patches import ExchangePatches
 FACTORS = (2, 3, 4, 6, 8, 12, 16)  # coarse patch size over the objects' own, coarsest last
 LEVEL_MIN_SHOOTERS = 200  # the coarsest level tried has at least this many shooting patches
 EXCHANGE_SHARE = 0.6  # the exchange's share of the accuracy (budget: 0.6^2 + 0.6^2 + 0.5^2 < 1)
-LEVEL = 1  # 1: off (the exchange on the reported patches; the default until the levels are validated on the
-# room, docs/speed_plan.md); None: the search (level_factors); another factor: that level alone (bench/room.py --levels)
+LEVEL = None  # None: the search (level_factors, the default); 1: off, the exchange on the reported patches;
+# another factor: that level alone (bench/room.py --levels)
+# the order p of the exchange's error in the patch size h, for the Richardson estimate of the finer of two
+# levels, err(h2) = diff x h2^p / (h1^p - h2^p): 2, the order of the centroid (midpoint) rule on which the
+# rows and the reconstruction rest where the radiosity is smooth (Cohen & Wallace 1993, "Radiosity and
+# Realistic Image Synthesis", ch. 6); near shadow edges it is first order, so the search also asks that the
+# differences shrink from one level to the next (the asymptotic range) before it trusts the estimate
+ORDER = 2.0
+MIN_SIZE_STEP = 1.15  # a finer level whose effective patch size is not this much smaller is skipped
 NEIGHBOURS_REACH = 2.5  # neighbours of a cluster: centroids within this x its patch size, same plane
 CHUNK = 256  # clusters fitted at once (against every cluster of their plane)
 
@@ -37,6 +44,26 @@ class Level:
     pat: ExchangePatches  # the coarse patches of the stage-1 objects
     cluster: np.ndarray  # (n_pat,) coarse patch of each fine patch
     size_m: np.ndarray  # (n_coarse,) the patch size used per coarse patch (reach of its neighbours)
+    effective_size_m: float  # sqrt(area / patches) over the coarsened objects (Richardson's h)
+
+
+def effective_size(s, factor: int) -> float:
+    """sqrt(area / number of patches) over the objects a level coarsens (a patch size, not a lamp):
+    the h of the Richardson estimate. make_patches keeps at least one patch per mesh triangle, so at
+    coarse factors h stops growing with the factor; the effective size says what a level changes."""
+    area, n = 0.0, 0
+    for k, o in enumerate(s.objs):
+        if s.include[k] and o.patch_size_m is not None and o.role != "emitter":
+            c = make_patches(o.mesh, o.patch_size_m * factor)
+            area += float(c.areas.sum())
+            n += len(c)
+    return float(np.sqrt(area / n)) if n else 0.0
+
+
+def richardson(diff: float, h_coarse: float, h_fine: float) -> float:
+    """The finer level's error from two levels' difference (ORDER): diff x h2^p / (h1^p - h2^p)."""
+    hp1, hp2 = h_coarse ** ORDER, h_fine ** ORDER
+    return float(diff * hp2 / (hp1 - hp2)) if hp1 > hp2 else float("inf")
 
 
 def coarse_level(s, factor: int) -> Level:
@@ -61,22 +88,39 @@ def coarse_level(s, factor: int) -> Level:
         start_f += n_fine
         start_c += len(c)
     pat = ExchangePatches(*(np.concatenate([q[i] for q in parts]) for i in range(6)))
-    return Level(factor=factor, pat=pat, cluster=np.concatenate(cluster), size_m=np.concatenate(sizes))
+    return Level(factor=factor, pat=pat, cluster=np.concatenate(cluster), size_m=np.concatenate(sizes),
+                 effective_size_m=effective_size(s, factor))
 
 
-def level_factors(s, m, settings, forced=None) -> list:
-    """The factors the exchange runs, coarse to fine (1 last: the reported patches), or [] for the
-    reported patches alone: without an accuracy, when no object has a patch size to coarsen, or when
-    even the first factor leaves fewer than LEVEL_MIN_SHOOTERS shooting patches. forced: LEVEL."""
+def level_factors(s, m, settings, forced=None) -> tuple:
+    """(the factors the exchange runs, coarse to fine, 1 last: the reported patches; why), or ([], why)
+    for the reported patches alone: without an accuracy, when no object has a patch size to coarsen,
+    when even the first factor leaves fewer than LEVEL_MIN_SHOOTERS shooting patches, or when the
+    levels' rows would outnumber the reported patches' (the search would cost more than it can save:
+    a scene whose shooting patches are mostly lamps' and occluders' own triangles). forced: LEVEL."""
     if forced is not None:
-        return [] if forced == 1 else [forced]
+        return ([], "off (levels.LEVEL = 1)") if forced == 1 else ([forced], f"forced: factor {forced}")
     if settings.accuracy is None or not any(s.include[k] and o.patch_size_m is not None and o.role != "emitter"
                                             for k, o in enumerate(s.objs)):
-        return []
+        return [], "not used: no accuracy asked, or no object with a patch size to coarsen"
     ok = [f for f in FACTORS if _shooters(s, f) >= LEVEL_MIN_SHOOTERS]
     if not ok:
-        return []
-    return [f for f in reversed(FACTORS) if f <= max(ok)] + [1]
+        return [], f"not used: every coarser level has fewer than {LEVEL_MIN_SHOOTERS} shooting patches"
+    out, h_prev = [], float("inf")
+    for f in [f for f in reversed(FACTORS) if f <= max(ok)]:  # coarse to fine, each a real step in h
+        h = effective_size(s, f)
+        if h * MIN_SIZE_STEP <= h_prev:
+            out.append(f)
+            h_prev = h
+    if out and effective_size(s, 1) * MIN_SIZE_STEP > h_prev:  # the finest is too near the reported patches
+        out.pop()
+    if not out:
+        return [], "not used: no coarser level is a step in patch size"
+    coarse, fine = sum(_shooters(s, f) for f in out), _shooters(s, 1)
+    if coarse > fine:
+        return [], (f"not used (cost): the levels {out} have {coarse} shooting rows in all, the reported "
+                    f"patches {fine}; the search could cost more than it saves")
+    return out + [1], f"the search: levels {out} ({coarse} rows in all) before the reported patches ({fine})"
 
 
 def _shooters(s, factor) -> int:

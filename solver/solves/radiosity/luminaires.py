@@ -319,7 +319,8 @@ def optical_scene_steps(scene: Scene, settings, workers, runner, t0):
         lights.append((yield from _luminaire_light(r, s, settings, workers, runner)))
     d = Direct(e_dir=d.e_dir + sum(li.at_points for li in lights), per_emitter={**d.per_emitter, **{
         r.spec.name: li.at_points for r, li in zip(runs, lights)}}, estimates={**d.estimates, **{
-            r.spec.name: li.estimate for r, li in zip(runs, lights)}}, decisions=d.decisions)
+            r.spec.name: li.estimate for r, li in zip(runs, lights)}}, decisions=d.decisions, patch_estimates={
+                **d.patch_estimates, **{r.spec.name: li.estimate for r, li in zip(runs, lights)}})
     lamp = yield from lamp_side_stage(s, d, workers, runner)
     m = membership_stage(s, d, lamp, settings)
     x = yield from exchange_stage(s, d, m, lamp, settings, workers, runner)

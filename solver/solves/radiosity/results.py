@@ -74,7 +74,27 @@ def scene_result(scene, s, d, m, lamp, x, g, b, seconds: float) -> SceneResult:
         escaped_over_emitted=b.escaped_over_emitted, decisions=dec, seconds=seconds, patches=m.n_ex,
         patch_radiosity={"corners": m.pat.corners, "object": m.pat.obj, "radiosity": g.radiosity},
         error_estimate=scene_error_estimate(d.estimates, d.per_emitter, receivers + grids, x.residual,
-                                         s.total_emitted, (x.decisions or {}).get("levels")))
+                                         s.total_emitted, (x.decisions or {}).get("levels"),
+                                         _patches_direct(d, x) if grids else None))
+
+
+# how much of the receivers' patches' relative direct error reaches a grid point's E_indirect, relative
+# to E_indirect: their flux is scaled to the lamp side's, so only its redistribution passes, averaged over the
+# patches the point sees. Measured on blend_scenes/room (E_indirect 50 % of E, the exchange at factor 4): the
+# patches at accuracy 0.02 (estimated 0.53 %) moved E by 0.021 % RMS (factor 0.079), at 0.05 (4.2 %) by
+# 0.052 % (0.025); taken as 0.1, above both
+PATCH_PROPAGATION = 0.1
+
+
+def _patches_direct(d, x):
+    """(rms, max) of the patches' direct estimate when they ran at their own accuracy, else None."""
+    if d.patch_estimates == d.estimates or not d.patch_estimates:
+        return None
+    rms = [v.get("rms") for v in d.patch_estimates.values()]
+    mx = [v.get("max") for v in d.patch_estimates.values()]
+    if any(r is None for r in rms):
+        return None
+    return float(max(rms)), float(max(m or 0.0 for m in mx))
 
 
 def surfaces(s, m, d, g):
@@ -105,7 +125,7 @@ def surface(name, points, normals, areas, ed, ei) -> SurfaceResult:
 
 
 def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, residual: float, emitted: float,
-                         levels: dict | None = None) -> dict:
+                         levels: dict | None = None, patches: tuple | None = None) -> dict:
     """The summary's error_estimate: the direct stage's relative error, from each emitter's estimate
     (accuracy.py). At a point E_direct = sum_e E_e, so its relative error is a mean of the lamps'
     relative errors r_e weighted by w_e = E_e / E_direct; by Jensen's inequality its square is at
@@ -116,7 +136,9 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
     decisions["levels"] (exchange.py), when it ran on levels: their last difference (relative to E)
     estimates the indirect part, which then joins by the same rule (accuracy/estimate.combine) with
     the weights W_direct, W_indirect (the shares of E) and the indirect estimate relative to
-    E_indirect (the difference over W_indirect)."""
+    E_indirect (the difference over W_indirect). patches: (rms, max) of the receivers' patches' direct
+    light when it ran at a looser accuracy than the points' (direct.patch_accuracy): PATCH_PROPAGATION x
+    it reaches E_indirect, added to the whole in quadrature (an independent error) with its share."""
     rms = [v.get("rms") for v in per_emitter.values()]
     known = all(r is not None for r in rms) and bool(rms)
     e = np.concatenate([s.e for s in surfaces]) if surfaces else np.zeros(0)
@@ -133,6 +155,10 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
             r_i = ind / share
             whole = combine([(1.0 - share, whole), (share, ErrorEstimate(r_i, max(r_i, (levels.get("estimate_max") or 0.0)
                                                                                    / share), ""))], "")
+    prop = None
+    if known and patches is not None:
+        prop = (share * PATCH_PROPAGATION * patches[0], share * PATCH_PROPAGATION * patches[1])
+        whole = ErrorEstimate(float(np.hypot(whole.rms, prop[0])), float(whole.max + prop[1]), "")
     direct_how = ("direct stage: each emitter's estimate (per_emitter; a pilot at two resolutions, as the "
                   "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
                   "of E_direct over the points), max = the largest")
@@ -140,13 +166,13 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
     return {
         "rms": whole.rms if known else None,
         "max": whole.max if known else None,
-        "how": ((direct_how + "; the indirect part: the exchange's last two levels' difference (decisions "
+        "how": ((direct_how + "; the indirect part: the exchange levels' Richardson estimate (decisions "
                  "exchange.levels), joined by the same rule with the shares of E as weights" if covered else
                  direct_how + "; relative to E it is at most that (E >= E_direct).") if known else
                 "direct stage not estimated for " + ", ".join(k for k, v in per_emitter.items()
                                                              if v.get("rms") is None)),
         "covers": ("E_direct (the lamps' light with their self-shadowing and the occluders)"
-                   + ("; E_indirect's patch size in the exchange (two levels' difference)" if covered else "")),
+                   + ("; E_indirect's patch size in the exchange (two levels' Richardson estimate)" if covered else "")),
         "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather at the grid points "
                          "are not estimated" if covered else
                          "E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
@@ -155,4 +181,9 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
         "indirect_share": share,
         "indirect_estimate": ind,
         "residual_share": residual / emitted if emitted > 0 else 0.0,
+        "patches_direct": None if prop is None else {
+            "rms": prop[0], "max": prop[1], "patches_rms": patches[0], "patches_max": patches[1],
+            "how": (f"the receivers' patches' direct estimate (rms {patches[0]:.3g}, at their own accuracy) x "
+                    f"{PATCH_PROPAGATION:g} (the part that reaches E_indirect) x the indirect share; added in "
+                    "quadrature to rms, to max")},
         "per_emitter": per_emitter}
