@@ -180,3 +180,29 @@ def test_the_command_line_decides_once_and_its_workers_replay_it(tmp_path):
     api = compute_irradiance(lamp, p, n, flux_lm=900.0, tolerance=0.005)
     assert api.decisions["emitter_lod"]["coarse_triangles"] == lod["coarse_triangles"]
     assert np.abs(got / api.irradiance - 1).max() < 1e-6
+
+
+@pytest.mark.slow
+def test_an_open_lamp_clusters_as_the_same_lamp_capped():
+    """The bundled spiral with its tube ends open (a CAD export without caps) and closed: at the same
+    cell the coarse mesh's error against its own fine mesh (focused 48, the 441-point desk) is the
+    closed lamp's to 0.01 % (RMS and mean), because the open lamp's normal classes come from the
+    surface closed by its lids (lod.cluster_mesh's lids). Without them the open rims' normals tilt
+    inward and the open coarse mesh errs 0.333 % RMS, -0.117 % mean against the closed one's
+    0.241 %, -0.008 % (measured), so auto's pilot refused it (1.5 x the cost per receiver)."""
+    from solver.core.lamps import spiral_cfl
+    p, n = desk_grid_points()
+    closed, opened = spiral_cfl(), spiral_cfl(capped=False)
+    probe = compute_irradiance(closed, p, n, exitance_w_m2=1.0, tolerance=0.005)
+    cell = probe.decisions["emitter_lod"]["pixel_m"] * 3.0
+    errs = []
+    for mesh in (closed, opened):
+        fine = compute_irradiance(mesh, p, n, exitance_w_m2=1.0, method="focused", resolution=48,
+                                  emitter_lod=False).irradiance
+        coarse = compute_irradiance(mesh, p, n, exitance_w_m2=1.0, method="focused", resolution=48,
+                                    emitter_lod=cell).irradiance
+        d = coarse / fine - 1
+        errs.append((float(np.sqrt(np.mean(d ** 2))), float(d.mean())))
+    assert abs(errs[1][0] - errs[0][0]) <= 1e-4 and abs(errs[1][1] - errs[0][1]) <= 1e-4, errs
+    auto = compute_irradiance(opened, p, n, exitance_w_m2=1.0, tolerance=0.005)
+    assert auto.decisions["emitter_lod"]["used"], auto.decisions["emitter_lod"]

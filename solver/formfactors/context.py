@@ -143,7 +143,12 @@ def coarse_context(ctx: SceneContext, cell_m: float) -> tuple[SceneContext, np.n
     good enough is measured: accuracy.choose_lod). The bounding radius grows by the cell diagonal
     (a coarse vertex lies in the cell of its fine ones). Returns (coarse ctx, fine_to_coarse)."""
     nv, te = ctx.n_emit_vertices, ctx.n_emit
-    verts, tri, f2c = cluster_mesh(ctx.all_vertices[:nv], ctx.all_tri_idx[:te], cell_m)
+    lids = None
+    if ctx.n_lids:  # the lids right after the emitter (build_context): their own vertices follow nv
+        lt = ctx.all_tri_idx[te:te + ctx.n_lids]
+        hi = int(lt.max()) + 1
+        lids = (ctx.all_vertices[nv:hi], lt - nv)
+    verts, tri, f2c = cluster_mesh(ctx.all_vertices[:nv], ctx.all_tri_idx[:te], cell_m, lids)
     all_v = np.concatenate([verts, ctx.all_vertices[nv:]])
     all_t = np.concatenate([tri, ctx.all_tri_idx[te:] - nv + len(verts)])
     corners, all_corners = verts[tri], all_v[all_t]

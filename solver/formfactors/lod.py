@@ -27,10 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.mesh import weld_index
 from ..core.simplify import axis_classes, quadric_points, vertex_clustering
 
 
-def cluster_mesh(vertices: np.ndarray, triangles: np.ndarray, cell_m: float):
+def cluster_mesh(vertices: np.ndarray, triangles: np.ndarray, cell_m: float, lids=None):
     """The emitter's level of detail on cells of side cell_m: vertex clustering with the normal
     classes and the quadric point (module docstring; core/simplify.vertex_clustering).
 
@@ -38,8 +39,22 @@ def cluster_mesh(vertices: np.ndarray, triangles: np.ndarray, cell_m: float):
     triangle each fine triangle became, -1 for one that collapsed. A coarse triangle keeps the
     corner order (the orientation) of its first fine source. Every coarse vertex lies in the cell
     of its fine vertices, so every point of the coarse mesh is within cell_m sqrt(3) of the fine
-    mesh's vertices' cells."""
-    return vertex_clustering(vertices, triangles, cell_m, axis_classes(vertices, triangles), quadric_points)
+    mesh's vertices' cells. lids: (vertices, triangles) of the non-emitting lids on an open emitter's
+    holes (mesh.cap_holes), whose rim vertices repeat the emitter's: the normal classes are then those
+    of the closed surface, so that an open lamp clusters as the same lamp capped does (at an open rim
+    the tube's faces alone would tilt the vertex normals inward and split its clusters)."""
+    return vertex_clustering(vertices, triangles, cell_m, _classes(vertices, triangles, lids), quadric_points)
+
+
+def _classes(vertices, triangles, lids):
+    """axis_classes of the emitter's vertices, over the emitter and its lids (welded by position)."""
+    if lids is None or not len(lids[1]):
+        return axis_classes(vertices, triangles)
+    lv, lt = lids
+    both = np.concatenate([vertices, lv])
+    first = weld_index(both)  # each position's first copy: an emitter vertex where the lid's rim repeats it
+    tri = np.concatenate([triangles, lt + len(vertices)])
+    return axis_classes(both, first[tri])[:len(vertices)]
 
 
 def spread_to_fine(coarse_values: np.ndarray, f2c: np.ndarray, fine_areas: np.ndarray) -> np.ndarray:
