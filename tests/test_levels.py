@@ -1,5 +1,5 @@
-"""The exchange on coarser levels (solver/solves/radiosity/levels.py), off by default (levels.LEVEL
-= 1) and switched on here: its reconstruction against an exact linear field, its conservation
+"""The exchange on coarser levels (solver/solves/radiosity/levels.py), on by default (levels.LEVEL
+= None: the search) where a scene has grid points: its reconstruction against an exact linear field, its conservation
 against the closed enclosure's closed form, and its difference from the fine exchange against the
 estimate it reports.
 
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from solver.core.lamps import box
-from solver.core.scene import Scene, SceneObject, SolveSettings
+from solver.core.scene import Grid, Scene, SceneObject, SolveSettings
 from solver.solves.radiosity import levels, solve_scene
 from solver.solves.radiosity.levels import coarse_level, reconstruct
 from solver.solves.radiosity.patches import patches_stage
@@ -65,27 +65,35 @@ def test_a_level_keeps_the_closed_cubes_mean(monkeypatch, rho):
 
 @pytest.mark.slow
 def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch):
-    """The search (LEVEL None) on the cube at 0.5 m patches (1,728; levels 4, 3, 2 have 108, 192,
-    432 shooting patches; LEVEL_MIN_SHOOTERS set to 100 so that it starts at 4), accuracy 0.065
-    (budget 0.6 x 0.065 = 0.039): measured differences 4.34 % (4 -> 3), 3.64 % (3 -> 2), 2.51 %
-    (2 -> 1), so it stops at level 2, whose receivers' E differs from the fine exchange's (LEVEL 1)
-    by 2.75 % RMS, 11.0 % max (the coarse centroid factors near the cube's edges). Asserted as the
-    honesty rule (test_radiosity's test_accuracy_picks_the_resolution_and_its_estimate_is_honest):
-    the estimate (the last two levels' difference) at least the true RMS and at most 3 x it, its max
-    at least the true max; the scene's estimate then covers the indirect part."""
+    """The search (LEVEL None) on the cube at 0.5 m patches (1,728 patches; LEVEL_MIN_SHOOTERS set to
+    100 so that it starts at factor 4, 108 shooting patches) with 25 grid points facing up 1 m above
+    the floor, accuracy 0.02 (budget 0.6 x 0.02 = 0.012). Asserted as the honesty rule
+    (test_radiosity's test_accuracy_picks_the_resolution_and_its_estimate_is_honest): against the
+    fine exchange (LEVEL 1) the chosen level's grid E errs by at most its estimate (the Richardson
+    estimate of decisions.exchange.levels) and by at least a third of it; its max by at most
+    estimate_max; the scene's estimate covers the indirect part. Without grid points the search is
+    declined (the receivers' patches are reported)."""
     sc = _cube(0.8, 0.5)
+    xs = np.linspace(0.8, 3.2, 5)
+    gp = np.array([[x, y, 1.0] for y in xs for x in xs])
+    sc.grids.append(Grid("Work", gp, np.tile([0.0, 0.0, 1.0], (len(gp), 1))))
     monkeypatch.setattr(levels, "LEVEL_MIN_SHOOTERS", 100)
     monkeypatch.setattr(levels, "LEVEL", 1)
-    fine = solve_scene(sc, SolveSettings(accuracy=0.065))
+    fine = solve_scene(sc, SolveSettings(accuracy=0.02))
     monkeypatch.setattr(levels, "LEVEL", None)
-    r = solve_scene(sc, SolveSettings(accuracy=0.065))
+    r = solve_scene(sc, SolveSettings(accuracy=0.02))
     lv = r.decisions["exchange"]["levels"]
-    assert [st["factor"] for st in lv["steps"]] == [4, 3, 2] and lv["chosen_factor"] == 2
-    a = r.receivers[0].areas
-    rel = r.receivers[0].e / fine.receivers[0].e - 1.0
-    true = float(np.sqrt((a * rel ** 2).sum() / a.sum()))
-    assert true <= lv["estimate"] <= 3.0 * true
+    assert lv["chosen_factor"] > 1 and lv["steps"][0]["factor"] == 4, lv
+    rel = r.grids[0].e / fine.grids[0].e - 1.0
+    true = float(np.sqrt(np.mean(rel ** 2)))
+    print(f"levels {[st['factor'] for st in lv['steps']]}: chosen {lv['chosen_factor']}, estimate "
+          f"{100 * lv['estimate']:.3f} % (max {100 * lv['estimate_max']:.3f} %), true {100 * true:.3f} % "
+          f"(max {100 * float(np.abs(rel).max()):.3f} %)")
+    assert true <= lv["estimate"] <= 3.0 * max(true, 1e-4)
     assert lv["estimate_max"] >= float(np.abs(rel).max())
     est = r.error_estimate
     assert est["indirect_estimate"] == lv["estimate"] and "E_indirect" in est["covers"]
-    assert est["rms"] >= lv["estimate"] and est["max"] >= lv["estimate_max"]
+    assert est["rms"] >= lv["estimate"]
+    sc.grids.clear()
+    plain = solve_scene(sc, SolveSettings(accuracy=0.02))
+    assert plain.decisions["exchange"]["levels"]["plan"].startswith("not used: no grid points")

@@ -205,16 +205,14 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
             step["estimate"] = richardson(step["difference_rms"], prev_h, h)
             step["estimate_max"] = richardson(step["difference_max"], prev_h, h)
         steps.append(step)
-        shrinking = len(steps) > 2 and step["difference_rms"] < steps[-2]["difference_rms"]
-        if prev_e is not None and step["estimate"] <= budget and (shrinking or f == 1):
+        if prev_e is not None and step["estimate"] <= budget:
             break
         prev, prev_e, prev_h = shot, e_ind, h
     dec = {"budget": budget, "measured_at": probe.where, "rule": (
         f"levels of {factors} x the objects' patch size, coarse to fine, until the finer of two successive "
         f"ones has an estimated error of at most the exchange's share {EXCHANGE_SHARE:g} x accuracy: their "
         f"difference (RMS over {probe.where} of the change in E_indirect relative to E) x h2^p / (h1^p - "
-        f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911), once the differences "
-        "shrink from one level to the next; the finer is kept"),
+        f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911); the finer is kept"),
         "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
         "estimate_max": steps[-1].get("estimate_max")}
     return shot, prev, run, dec

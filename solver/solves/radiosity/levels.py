@@ -28,12 +28,17 @@ EXCHANGE_SHARE = 0.6  # the exchange's share of the accuracy (budget: 0.6^2 + 0.
 LEVEL = None  # None: the search (level_factors, the default); 1: off, the exchange on the reported patches;
 # another factor: that level alone (bench/room.py --levels)
 # the order p of the exchange's error in the patch size h, for the Richardson estimate of the finer of two
-# levels, err(h2) = diff x h2^p / (h1^p - h2^p): 2, the order of the centroid (midpoint) rule on which the
-# rows and the reconstruction rest where the radiosity is smooth (Cohen & Wallace 1993, "Radiosity and
-# Realistic Image Synthesis", ch. 6); near shadow edges it is first order, so the search also asks that the
-# differences shrink from one level to the next (the asymptotic range) before it trusts the estimate
-ORDER = 2.0
-MIN_SIZE_STEP = 1.15  # a finer level whose effective patch size is not this much smaller is skipped
+# levels, err(h2) = diff x h2^p / (h1^p - h2^p): 1. Piecewise-constant radiosity is first order where the
+# radiosity has steep gradients (Cohen & Wallace 1993, "Radiosity and Realistic Image Synthesis", ch. 6),
+# and the levels' errors measured against the fine exchange fit it: the cube of tests/test_levels.py (grid
+# points, factors 4 / 3 / 2: 0.38 / 0.30 / 0.15 % RMS, where p = 2 would estimate 0.11 % at factor 3) and
+# the office (factor 6: 0.30 %, p = 1 estimates 0.39 %, p = 2 0.17 %). Where the radiosity is smooth it is
+# second order and p = 1 over-estimates (the room: 0.38 % estimated at factor 4, 0.12 % measured)
+ORDER = 1.0
+MIN_SIZE_STEP = 1.7  # successive levels differ at least this much in effective patch size: the difference is
+# then mostly the coarser level's error, not the per-level noise (the hemicube's pixel aliasing, about 0.1-0.2 %
+# at the room's grid points whatever the level), and p = 1's factor h2 / (h1 - h2) is at most 1.43
+SEARCH_COST = 0.5  # the search runs when its coarse levels' rows are at most this x the reported patches' rows
 NEIGHBOURS_REACH = 2.5  # neighbours of a cluster: centroids within this x its patch size, same plane
 CHUNK = 256  # clusters fitted at once (against every cluster of their plane)
 
@@ -95,6 +100,7 @@ def coarse_level(s, factor: int) -> Level:
 def level_factors(s, m, settings, forced=None) -> tuple:
     """(the factors the exchange runs, coarse to fine, 1 last: the reported patches; why), or ([], why)
     for the reported patches alone: without an accuracy, when no object has a patch size to coarsen,
+    without grid points,
     when even the first factor leaves fewer than LEVEL_MIN_SHOOTERS shooting patches, or when the
     levels' rows would outnumber the reported patches' (the search would cost more than it can save:
     a scene whose shooting patches are mostly lamps' and occluders' own triangles). forced: LEVEL."""
@@ -103,6 +109,10 @@ def level_factors(s, m, settings, forced=None) -> tuple:
     if settings.accuracy is None or not any(s.include[k] and o.patch_size_m is not None and o.role != "emitter"
                                             for k, o in enumerate(s.objs)):
         return [], "not used: no accuracy asked, or no object with a patch size to coarsen"
+    if not s.grids:
+        return [], ("not used: no grid points. The receivers' patches are what is reported, and their E from a "
+                    "coarser level (its reconstruction) differs from the final gather's by the hemicube's pixel "
+                    "aliasing per patch, so the levels are compared and reported only at grid points")
     ok = [f for f in FACTORS if _shooters(s, f) >= LEVEL_MIN_SHOOTERS]
     if not ok:
         return [], f"not used: every coarser level has fewer than {LEVEL_MIN_SHOOTERS} shooting patches"
@@ -117,9 +127,9 @@ def level_factors(s, m, settings, forced=None) -> tuple:
     if not out:
         return [], "not used: no coarser level is a step in patch size"
     coarse, fine = sum(_shooters(s, f) for f in out), _shooters(s, 1)
-    if coarse > fine:
-        return [], (f"not used (cost): the levels {out} have {coarse} shooting rows in all, the reported "
-                    f"patches {fine}; the search could cost more than it saves")
+    if coarse > SEARCH_COST * fine:
+        return [], (f"not used (cost): the levels {out} have {coarse} shooting rows in all, more than "
+                    f"{SEARCH_COST:g} x the reported patches' {fine}; the search could cost more than it saves")
     return out + [1], f"the search: levels {out} ({coarse} rows in all) before the reported patches ({fine})"
 
 
