@@ -458,7 +458,7 @@ def stage_split(k, accuracy, seed=1):
 
 
 def open_lod_check(cell_pixels=3.0):
-    """Why the open spiral's level of detail is refused (docs/speed_plan.md section 5): the desk
+    """Why the open spiral's level of detail is refused (docs/benchmarks.md, speed-plan section 5): the desk
     (21 x 21, 0.5 m below) by focused 48 with the fine mesh and with the emitter LOD forced at the
     cell the closed spiral's pilot chose (cell_pixels x focused 48's pixel), for the closed spiral,
     the open one, and the open one with the vertex normals that formfactors/lod.py clusters by

@@ -44,7 +44,7 @@ from .core.errors import SolverError
 from .core.mesh import Mesh, is_closed, make_patches, orientation, triangle_geometry
 from .core.scene import Scene, SolveSettings, winding_numbers
 from .core.stats import integral, summary
-from .core.pool import spawn_pool
+from .core.pool import Runner, spawn_pool
 from .core.steps import drive, relay
 from .formats.ies import ies_text
 from .formats.exr import write_exr
@@ -939,18 +939,45 @@ def scene_picture_paths(scene: Scene, out_dir) -> list:
 
 
 def scene_picture_files(run: SceneSolve, *, scene: Scene, out_dir, long_side_px: int = pictures.DEFAULT_LONG_SIDE_PX,
-                        info=None) -> dict:
+                        info=None, workers: int = 1) -> dict:
     """The scene command's pictures: out_dir/<name>.png, a plan view per receiver (or per facing
-    direction, <name>-facing+x.png ...) and a value chart per grid, each on its own colour scale."""
+    direction, <name>-facing+x.png ...) and a value chart per grid, each on its own colour scale;
+    drawn on `workers` processes (one picture job per receiver and grid; what they say to info is
+    passed on in order)."""
     out, unit, files = Path(out_dir), run.result.unit, {}
     corners = _scene_receiver_corners(scene)
-    for s in run.result.receivers:
-        files.update(receiver_picture_files(s.name, corners[s.name], s.e, base=out / s.name, unit=unit,
-                                            long_side_px=long_side_px, info=info))
-    for g in run.result.grids:
-        files.update(grid_picture_files(g.name, g.points, g.e, normals=g.normals, base=out / g.name, unit=unit,
-                                        long_side_px=long_side_px, info=info))
+    jobs = [("receiver", s.name, corners[s.name], s.e, None, unit, long_side_px) for s in run.result.receivers]
+    jobs += [("grid", g.name, g.points, g.e, g.normals, unit, long_side_px) for g in run.result.grids]
+    # the largest first (plan views per receiver, then patches), so that the last job to start is small
+    size = [len(pictures.receiver_plan(j[1], j[2]).parts) * len(j[3]) if j[0] == "receiver" else len(j[3])
+            for j in jobs]
+    order = sorted(range(len(jobs)), key=lambda i: -size[i])
+    runner = Runner(workers if len(jobs) > 1 else 1)
+    drawn = [None] * len(jobs)
+    try:
+        for i, res in runner.run(_picture_job, [jobs[k] for k in order]):
+            drawn[order[i]] = res
+    finally:
+        runner.close()
+    for job, (pics, said) in zip(jobs, drawn):
+        for msg in said:
+            if info is not None:
+                info(msg)
+        for suffix, data in pics:
+            files[pictures.picture_path(out / job[1], suffix)] = bytes_writer(data)
     return files
+
+
+def _picture_job(job):
+    """One receiver's plan views or one grid's chart: ([(suffix, PNG bytes)], what it said to info)."""
+    kind, name, geom, values, normals, unit, long_side_px = job
+    said = []
+    if kind == "receiver":
+        drawn = pictures.receiver_pictures(name, geom, values, unit=unit, long_side_px=long_side_px, info=said.append)
+        return [(d.suffix, pictures.picture_data(d.picture)) for d in drawn], said
+    pic = pictures.grid_picture(name, geom, values, normals=normals, unit=unit, long_side_px=long_side_px,
+                                info=said.append)
+    return ([] if pic is None else [("", pictures.picture_data(pic))]), said
 
 
 def irradiance_picture_paths(receivers: Receivers, path, name: str) -> list:

@@ -70,7 +70,7 @@ def run(args, console: Console) -> int:
     files = api.scene_files(run_, out_dir=out, inputs=sf.info)
     if not args.no_png:
         files.update(api.scene_picture_files(run_, scene=sf.scene, out_dir=out, long_side_px=args.png_size,
-                                             info=console.info))
+                                             info=console.info, workers=args.workers))
     api.write_files(files)
     result = run_.result
     if not console.quiet:

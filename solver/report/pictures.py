@@ -179,8 +179,13 @@ def picture_path(base, suffix: str, ext: str = ".png") -> str:
 def picture_writer(pic: planview.Picture, pdf: bool = False):
     """A writer(tmp) of the picture's file: PNG (its print resolution stored), or a one-page A4
     PDF; the bytes are made before anything is written."""
-    data = planview.picture_bytes(pic, pdf=pdf)
+    data = picture_data(pic, pdf)
     return lambda tmp: Path(tmp).write_bytes(data)
+
+
+def picture_data(pic: planview.Picture, pdf: bool = False) -> bytes:
+    """The bytes of the picture's file (picture_writer's)."""
+    return planview.picture_bytes(pic, pdf=pdf)
 
 
 def check_long_side(value) -> int:

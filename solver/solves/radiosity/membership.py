@@ -119,7 +119,7 @@ def first_bounce(s, d, lamp):
 def near_objects(lamp_mesh, pat, n, n_obj) -> np.ndarray:
     """(n_obj,) bool: objects with a patch wider (sqrt(2 area)) than NEAR_FIELD x its centroid's
     distance to the lamp's bounding sphere (the luminaire's reflector 4.1 and ballast; the room's
-    and the office's surfaces at most 0.35: scripts in docs/speed_plan.md)."""
+    and the office's surfaces at most 0.35: scripts in docs/benchmarks.md, speed-plan)."""
     c, r = bounding_sphere(lamp_mesh.corners.reshape(-1, 3))
     dist = np.maximum(np.linalg.norm(pat.centroids[:n] - c, axis=1) - r, 1e-300)
     wide = np.sqrt(2.0 * pat.areas[:n]) > NEAR_FIELD * dist
