@@ -232,3 +232,25 @@ def test_no_decision_depends_on_the_clock(lamp, served, monkeypatch):
     assert state["k"] > 0  # the clock was read
     np.testing.assert_array_equal(res.irradiance, ref.irradiance)
     assert res.decisions == ref.decisions and res.error_estimate == ref.error_estimate
+
+
+def test_the_table_rendered_on_two_processes_is_the_same_table(lamp):
+    """plan_steps with a core.pool.Runner of 2 processes renders the missing directions as the
+    serial path's batches (a view's pixel offsets depend on its place in its batch), so the plan and
+    every value are bit-identical to one process."""
+    from solver.core.pool import Runner
+    from solver.core.steps import drive
+    pts, nrm = _patch(nx=40, x0=1.0)
+    plans = []
+    for runner in (None, Runner(2)):
+        F.clear_memory_cache()
+        try:
+            plans.append(drive(F.plan_steps(lamp, pts, nrm, flux_lm=FLUX, method="focused", resolution=24,
+                                            tolerance=0.02, far_field=0.02, runner=runner), None))
+        finally:
+            if runner is not None:
+                runner.close()
+    a, b = plans
+    assert a.far.sum() > 0 and np.array_equal(a.far, b.far) and np.array_equal(a.sampled, b.sampled)
+    served = a.far | a.sampled
+    np.testing.assert_array_equal(a.values[served], b.values[served])

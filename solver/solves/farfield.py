@@ -170,6 +170,11 @@ def _fill_poles(area: np.ndarray) -> np.ndarray:
     return a
 
 
+def _render_job(job):
+    """_render on one process (a Runner job): (ctx, nodes, nc, ng, resolution) -> areas."""
+    return _render(*job)
+
+
 def _render(ctx, nodes, nc, ng, resolution):
     """Visible projected emitting area (m2, L = 1) toward each table node."""
     ii, jj = nodes // (ng + 1), nodes % (ng + 1)
@@ -416,7 +421,7 @@ def _validate(tab: _TableJob, el: Eligible, p, n, values, sample, radiance, budg
 
 def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occluders=(),
                method="focused", resolution=DEFAULT_RESOLUTION["focused"], near_resolution=None, tolerance=None,
-               far_field="auto", table_resolution=None, cache_dir=None, workers=1):
+               far_field="auto", table_resolution=None, cache_dir=None, workers=1, runner=None):
     """Which receivers the lamp's intensity table serves (module docstring), with their values.
 
     method / resolution / near_resolution: the near-field settings the other receivers will be
@@ -424,7 +429,8 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     target relative RMS error (None: DEFAULT_TOLERANCE); far_field 'auto' (cost and error decide),
     'off', or a number: the far receivers' RMS budget, taken whatever the cost.
     workers: processes the near receivers will be spread over; recorded only: the decision (and so
-    every number) is the same whatever the number of processes.
+    every number) is the same whatever the number of processes. runner: a core.pool.Runner that
+    renders the missing table directions on its processes (the same numbers; None: this process).
     A generator: yields (done, total) table directions while rendering; returns the FarPlan."""
     t0 = time.perf_counter()
     p, n = check_receivers(points, normals)
@@ -453,7 +459,7 @@ def plan_steps(emitter: Mesh, points, normals, *, flux_lm=None, flux_w=None, occ
     dec["far_field_cost"] = cost.decision(n_cand, len(missing), workers)
     if not forced and cost.saving < PAY_MARGIN * cost.cost:
         return declined(len(p), cost.why(n_cand, len(missing)), "cost", dec, t0)
-    yield from _render_missing(tab, missing, cache_dir, el.attached, dec)
+    yield from _render_missing(tab, missing, cache_dir, el.attached, dec, runner)
     # validation against a reference near field on the sample
     values, sampled = np.full(len(p), np.nan), np.zeros(len(p), bool)
     radiance = float(flux_lm if flux_lm is not None else flux_w) / float(tab.ctx.emit_areas.sum()) / np.pi
@@ -531,12 +537,23 @@ def _cost(tab, el, p_local, n, n_missing, method, resolution, ref: Reference, wo
     return Cost(direction, rec, ref_cost, cost, saving)
 
 
-def _render_missing(tab: _TableJob, missing, cache_dir, attached, dec):
-    """Render the missing table directions (yields (done, total) per BATCH), save the table."""
-    for s in range(0, len(missing), BATCH):  # noqa: B007
-        part = missing[s:s + BATCH]
-        tab.flat[part] = _render(tab.ctx, part, tab.nc, tab.ng, tab.resolution)
-        yield min(s + BATCH, len(missing)), len(missing)
+def _render_missing(tab: _TableJob, missing, cache_dir, attached, dec, runner=None):
+    """Render the missing table directions (yields (done, total) per BATCH, or per job on a runner's
+    processes), save the table."""
+    if runner is not None and runner.workers > 1 and len(missing) > BATCH:
+        # the serial path's batches as jobs: a view's pixel offsets depend on its place in its batch,
+        # so the same batches give the same numbers on any number of processes
+        parts = [missing[s:s + BATCH] for s in range(0, len(missing), BATCH)]
+        done = 0
+        for i, area in runner.run(_render_job, [(tab.ctx, q, tab.nc, tab.ng, tab.resolution) for q in parts]):
+            tab.flat[parts[i]] = area
+            done += len(parts[i])
+            yield done, len(missing)
+    else:
+        for s in range(0, len(missing), BATCH):  # noqa: B007
+            part = missing[s:s + BATCH]
+            tab.flat[part] = _render(tab.ctx, part, tab.nc, tab.ng, tab.resolution)
+            yield min(s + BATCH, len(missing)), len(missing)
     _save(tab.key, tab.table, cache_dir)
     dec["far_field_table"] = (f"C {C_STEP:g} / gamma {GAMMA_STEP:g} degrees, resolution {tab.resolution}, "
                               f"{int(np.isfinite(tab.flat).sum())} of {tab.flat.size} directions rendered "

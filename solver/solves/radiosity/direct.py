@@ -147,7 +147,8 @@ def _points_direct(s, e, idx, settings, workers, runner, done, total):
     near_idx = np.arange(len(pts))
     planned = bool(settings.method == "auto" and settings.resolution is None and len(pts))
     if planned:
-        plan = yield from _far_field_plan(o, [objs[k].mesh for k in blockers], pts, nrm, kw, settings, workers)
+        plan = yield from _far_field_plan(o, [objs[k].mesh for k in blockers], pts, nrm, kw, settings, workers,
+                                          runner)
         served = plan.far | plan.sampled
         e_own[served] = plan.values[served]
         near_idx = np.nonzero(~served)[0]
@@ -196,7 +197,7 @@ def _direct_settings(o, occluders, points, normals, settings):
     return kw, est, dict(chosen)
 
 
-def _far_field_plan(o, occluders, points, normals, kw, settings, workers):
+def _far_field_plan(o, occluders, points, normals, kw, settings, workers, runner=None):
     """auto's far-field decision for one lamp over all points at once (solves/farfield.py: the
     lamp's intensity table for far receivers that nothing else can shade, when it pays and stays
     within the accuracy); yields ("far field", done, total) while the table renders; returns the
@@ -206,7 +207,7 @@ def _far_field_plan(o, occluders, points, normals, kw, settings, workers):
         return declined(len(points), "the lamp is given by its exitance", "exitance", {}, time.perf_counter())
     gen = plan_steps(o.mesh, points, normals, **flux, occluders=tuple(occluders), method=kw["method"],
                      resolution=kw["resolution"], near_resolution=kw.get("near_resolution"),
-                     tolerance=settings.accuracy, workers=workers)
+                     tolerance=settings.accuracy, workers=workers, runner=runner)
     return (yield from relay(gen, lambda done, total: ("far field", done, total)))
 
 
