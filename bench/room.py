@@ -3,7 +3,7 @@ and Mitsuba 3 at several sample counts, in one run.
 
     .venv/bin/python bench/room.py                        # the table (hemilux at 3 tolerances, Mitsuba at 4 counts)
     .venv/bin/python bench/room.py --tolerances 0.005 --spp 64,256   # a subset
-    .venv/bin/python bench/room.py --tolerances 0.005 --spp "" --levels search   # the exchange on levels
+    .venv/bin/python bench/room.py --tolerances 0.005 --spp "" --levels 1   # the exchange on the reported patches
     nice -n 15 .venv/bin/python bench/room.py --reference   # (re)write the reference (about 50 min loaded)
 
 Scene: blend_scenes/room/room.toml (make_room.py): a 4 x 4 x 2.8 m room, the spiral CFL (1000 lm,
@@ -175,8 +175,9 @@ def main(argv=None):
     ap.add_argument("--reference", action="store_true", help="write bench/data/room_reference.json and stop")
     ap.add_argument("--ref-spp", default="2097152,2097152", help="the reference's samples: direct,indirect")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
-    ap.add_argument("--levels", default="1", help="the exchange's levels (solver/solves/radiosity/levels.LEVEL): 1 "
-                    "off (the default), 'search' the budget's search, another integer that level alone")
+    ap.add_argument("--levels", default="search", help="the exchange's levels (solver/solves/radiosity/levels.LEVEL): "
+                    "'search' the budget's search (the solver's default), 1 off (the reported patches), another "
+                    "integer that level alone")
     args = ap.parse_args(argv)
     from solver.solves.radiosity import levels
     levels.LEVEL = None if args.levels == "search" else int(args.levels)
