@@ -31,8 +31,8 @@ from ..farfield import compute_irradiance_far, declined, plan_steps
 MIN_GROUP = 64  # a group of fewer points runs with every occluder (one job fewer)
 # with grid points, the receivers' patches' accuracy over the scene's: their direct flux only feeds the
 # interreflections, scaled to the lamp side's flux, so its redistribution error reaches a point averaged
-# over the patches it sees. Measured on blend_scenes/room (the exchange at factor 4, 744 shooting patches):
-# patches at 0.02 (4 x 0.005) move the grid's E by 0.021 % RMS, at 0.05 by 0.052 % (docs/benchmarks.md)
+# over the patches it sees. Measured by bench/budget.py on blend_scenes/room (the exchange at factor 4):
+# patches at 0.02 (4 x 0.005) move the grid's E by 0.030 % RMS, at 0.05 by 0.036 % (docs/benchmarks.md)
 PATCH_ACCURACY_FACTOR = 4.0
 MAX_PATCH_ACCURACY = 0.05  # never looser than this (the pictures show the patches)
 

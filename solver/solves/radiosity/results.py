@@ -80,10 +80,10 @@ def scene_result(scene, s, d, m, lamp, x, g, b, seconds: float) -> SceneResult:
 
 # how much of the receivers' patches' relative direct error reaches a grid point's E_indirect, relative
 # to E_indirect: their flux is scaled to the lamp side's, so only its redistribution passes, averaged over the
-# patches the point sees. Measured on blend_scenes/room (E_indirect 50 % of E, the exchange at factor 4): the
-# patches at accuracy 0.02 (estimated 0.53 %) moved E by 0.021 % RMS (factor 0.079), at 0.05 (4.2 %) by
-# 0.052 % (0.025); taken as 0.1, above both
-PATCH_PROPAGATION = 0.1
+# patches the point sees. Measured by bench/budget.py on blend_scenes/room (E_indirect 50 % of E, the exchange
+# at factor 4): the patches at 4 x the accuracy 0.005 (focused 24, estimated 0.65 %) moved E by 0.030 % RMS
+# (factor 0.091), at 10 x (focused 12, 1.49 %) by 0.036 % (0.048); taken as 0.15, half again above the largest
+PATCH_PROPAGATION = 0.15
 
 
 def _patches_direct(d, x):
