@@ -391,10 +391,15 @@ def _pooled_steps(emitter, receivers, occluders, flux, s: _Settings, why, cache_
     plan = None
     if why is None:
         yield "far-field table", 0, 0
-        plan = yield from _staged(farfield.plan_steps(
-            emitter, p, n, **flux, occluders=occluders, method=s.method, resolution=s.resolution,
-            near_resolution=s.near_resolution, tolerance=s.tolerance, far_field="auto",
-            cache_dir=cache_dir, workers=worker_count(workers, len(p), s.method)), "far-field table")
+        count = worker_count(workers, len(p), s.method)
+        runner = Runner(count)  # the table's missing directions on `count` processes (the same numbers)
+        try:
+            plan = yield from _staged(farfield.plan_steps(
+                emitter, p, n, **flux, occluders=occluders, method=s.method, resolution=s.resolution,
+                near_resolution=s.near_resolution, tolerance=s.tolerance, far_field="auto",
+                cache_dir=cache_dir, workers=count, runner=runner), "far-field table")
+        finally:
+            runner.close()
         info(f"far field: {plan.decisions['far_field']} ({plan.seconds:.2f} s)")
     rest = np.ones(len(p), bool) if plan is None else ~(plan.far | plan.sampled)
     count = worker_count(workers, max(int(rest.sum()), 1), s.method)
