@@ -72,7 +72,8 @@ def main(argv=None):
         mesh = spiral_cfl() if name == "spiral" else ZOO[name]()
         m = marginal(mesh, args.tolerance, args.repeat, lod=not args.no_lod)
         worst = max(worst, m["ms_cpu"])
-        print(f"{name:26s} {m['method']} {m['resolution']:>4} ({m['lod']}): marginal {m['ms_wall']:.3f} ms wall, "
+        print(f"{name:26s} {m['method']} {m['resolution']:>4} ({m['lod']}, estimate {100 * m['est_rms']:.3f} % RMS): "
+              f"marginal {m['ms_wall']:.3f} ms wall, "
               f"{m['ms_cpu']:.3f} ms CPU (441 points: {m['ms_wall_441']:.3f} ms wall each); {m['load']}",
               flush=True)
     print(f"largest marginal CPU ms per receiver: {worst:.3f}")
