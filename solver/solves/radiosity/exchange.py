@@ -91,8 +91,18 @@ class Exchange:
     converged: bool
     rows: StoredRows | None  # None: no exchange (no indirect light)
     decisions: dict | None  # decisions["exchange"]; None: no exchange
-    receivers_from_shot: bool = False  # E_indirect at the receivers is the shot's (a coarser level ran)
+    receivers_from_shot: bool = False  # a coarser level ran: the receivers gather from it (level_gather)
     alternative: Shot | None = None  # the next coarser level's shot (the indirect error estimate)
+    level_gather: LevelGather | None = None  # the chosen coarser level's patches and radiosity
+
+
+class LevelGather(NamedTuple):
+    """What the receivers' patches gather from when the exchange ran on a coarser level: its patches
+    as item-buffer targets (every lamp that only absorbs as its stand-in) and their radiosity."""
+    targets: object  # itembuffer.Targets
+    cull: np.ndarray  # (T,)
+    obj: np.ndarray  # (T,)
+    b: np.ndarray  # (T,) radiosity per target triangle (front side, reflected light only)
 
 
 def rows_job(job: RowsJob) -> SparseRows:
@@ -126,9 +136,10 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
     standins = stand_ins(s.objs, s.emit_idx, m.include, s.rho_eff, settings)
     factors, why = level_factors(s, m, settings, levels.LEVEL)
     fine_targets = targets_context(m.pat.corners)
+    level_gather = None
     if factors:
-        shot, alt, run, dec_levels = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors,
-                                                          settings, workers, runner)
+        shot, alt, run, dec_levels, level_gather = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res,
+                                                                        factors, settings, workers, runner)
         dec["levels"] = dict(dec_levels, plan=why)
     else:
         dec["levels"] = {"plan": why}
@@ -141,7 +152,7 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
                       bounds=run.plan.bounds if fine else np.zeros(1, int), targets=fine_targets,
                       cull=s.closed_obj[m.pat.obj], n_obj=n_obj, resolution=ex_res, analytic=analytic)
     return Exchange(shot, residual, residual < settings.tolerance * s.total_emitted, rows, dec,
-                    receivers_from_shot=not fine, alternative=alt)
+                    receivers_from_shot=not fine, alternative=alt, level_gather=level_gather)
 
 
 class Run(NamedTuple):
@@ -188,7 +199,7 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
     budget = EXCHANGE_SHARE * settings.accuracy
     report = _reported(s)
     probe = _probe(s, d, m, report, ex_res, analytic, workers)
-    prev, prev_e, prev_h, steps, run, shot = None, None, None, [], None, None
+    prev, prev_e, prev_h, steps, run, shot, lm = None, None, None, [], None, None, m
     for f in factors:
         lv = coarse_level(s, f) if f > 1 else None
         h = lv.effective_size_m if lv else effective_size(s, 1)
@@ -215,7 +226,14 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
         f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911); the finer is kept"),
         "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
         "estimate_max": steps[-1].get("estimate_max")}
-    return shot, prev, run, dec
+    return shot, prev, run, dec, (level_gather(s, lm, run.shot, standins) if run.factor > 1 else None)
+
+
+def level_gather(s, lm, shot: Shot, standins) -> LevelGather:
+    """LevelGather of a level's Members lm and its Shot (level space)."""
+    tgt = row_targets(lm.pat, s.closed_obj, list(standins), standins)
+    b = lm.pat.rho * (lm.phi_d + shot.received) / lm.pat.areas
+    return LevelGather(tgt.targets, tgt.cull, tgt.obj, b if tgt.columns is None else b[tgt.columns])
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,9 @@
 A final gather E_indirect(x) = sum_j B_j F(x -> j), B_j = rho_j (E_direct_j + E_indirect_j) the
 patches' radiosity, by the same kind of row as the exchange (the stored rows where there are, item
 buffers elsewhere): smooth per point, while the shooting's fluxes stay the balance. When the
-exchange ran on a coarser level (levels.py), the receivers' patches take E_indirect from its shot
-(received flux over area, reconstructed from the clusters) and only the grid points gather. Light
+exchange ran on a coarser level (levels.py), the receivers' patches gather from that level's patches
+and radiosity (its lamps that only absorb as their stand-ins) and the grid points from the reported
+patches' (the shot reconstructed on them). Light
 re-reflected by a lamp (rho > 0) counts as indirect. Small bright patches (bright_objects: an
 occluder or emitter that reflects, seen by the median result point in fewer exchange-hemicube pixels
 than BRIGHT_MAX_PIXELS) are gathered first in pixels, to size their share of E, then, when that share
@@ -29,6 +30,10 @@ from ...formfactors.context import build_context, welded
 from .direct import direct_job, direct_jobs
 
 BRIGHT_MAX_PIXELS = 64
+# the receivers' patches' gather from a coarser level: half the exchange's 64, in the patches' looser share of
+# the budget (direct.PATCH_ACCURACY_FACTOR x the accuracy). On blend_scenes/room it differs from 64 by 0.58 %
+# RMS of E over the 9,444 patches (5.5 % max, at the table's edges) at half the time; 16 would differ by 1.0 %
+LEVEL_GATHER_RESOLUTION = 32
 BRIGHT_PART = 0.1  # an object's bright patches: radiosity >= this x its brightest (the rest err like any)
 BRIGHT_MIN_SHARE = 0.1  # ... gathered by focused views when their RMS share of E >= this x the accuracy
 BRIGHT_ACCURACY_SHARE = 0.5  # their error may add this fraction of the scene's accuracy to E's
@@ -74,16 +79,35 @@ def gather_stage(s, d, m, x, settings, workers, runner):
     e_ind_pat = np.zeros(m.n_ex)
     e_ind_grid, dec = [], {}
     if s.indirect and bvals.any() and x.rows is not None:
-        at = recv_idx[:0] if x.receivers_from_shot else recv_idx  # a coarser level: the receivers' from the shot
+        at = recv_idx[:0] if x.receivers_from_shot else recv_idx  # a coarser level: the receivers gather from it
         e_ind, dec = yield from _final_gather(s, m, d.e_dir, x.rows, bvals, at, settings, workers, runner)
         e_ind_pat[at] = e_ind[:len(at)]
         if x.receivers_from_shot:
-            e_ind_pat[recv_idx] = x.shot.received[recv_idx] / pat.areas[recv_idx]
+            e_ind_pat[recv_idx] = yield from _level_gather(m, x, recv_idx, workers, runner)
         k = len(at)
         for g in s.grids:
             e_ind_grid.append(e_ind[k:k + len(g.points)])
             k += len(g.points)
     return Gather(radiosity=bvals, e_patches=e_ind_pat, e_grids=e_ind_grid, decisions=dec)
+
+
+def _level_gather(m, x, recv_idx, workers, runner):
+    """E_indirect at the receivers' patches recv_idx when the exchange ran on a coarser level: a final
+    gather from the level's patches and radiosity (x.level_gather), at LEVEL_GATHER_RESOLUTION.
+    Smooth per point like the fine final gather; a level's received flux per patch would carry the
+    hemicube's pixel aliasing of its few bright shooters (tens of % per patch on the room's floor)."""
+    lg, rows = x.level_gather, x.rows
+    pts, nrm = m.p_off[recv_idx], m.pat.normals[recv_idx]
+    b = split_blocks(len(pts), workers)
+    res = LEVEL_GATHER_RESOLUTION or rows.resolution
+    jobs = [GatherJob(pts[b[i]:b[i + 1]], nrm[b[i]:b[i + 1]], lg.targets, lg.cull, lg.obj, rows.n_obj,
+                      res, rows.analytic, lg.b) for i in range(len(b) - 1)]
+    out, done = np.zeros(len(pts)), 0
+    for i, res in runner.run(gather_job, jobs):
+        out[b[i]:b[i + 1]] = res
+        done += int(b[i + 1] - b[i])
+        yield "final gather", done, len(pts)
+    return out
 
 
 def _final_gather(s, m, e_dir, rows, bvals, recv_idx, settings, workers, runner):
