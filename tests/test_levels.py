@@ -97,3 +97,25 @@ def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch)
     sc.grids.clear()
     plain = solve_scene(sc, SolveSettings(accuracy=0.02))
     assert plain.decisions["exchange"]["levels"]["plan"].startswith("not used: no grid points")
+
+
+@pytest.mark.slow
+def test_on_a_level_the_receivers_patches_gather_smoothly(monkeypatch):
+    """test_radiosity's room (panel lamp, table, grid) at 0.3 m patches, accuracy 0.01: the search
+    runs on coarser levels, and the receivers' patches gather from the chosen level's patches and
+    radiosity (gather._level_gather). Their E must be within the patches' share of the budget of the
+    fine exchange's (LEVEL 1): RMS over every receiver patch <= PATCH_ACCURACY_FACTOR x accuracy
+    (4 %). Measured 0.78 % RMS (5.8 % max, at the table's edge); the level's received flux per patch,
+    which the receivers took before, is 16 % RMS (88 % max) off: its few bright shooters' pixel aliasing."""
+    from solver.solves.radiosity import direct as direct_mod
+    from test_radiosity import room_scene
+    sc = room_scene(patch=0.3)
+    monkeypatch.setattr(levels, "LEVEL", 1)
+    fine = solve_scene(sc, SolveSettings(accuracy=0.01))
+    monkeypatch.setattr(levels, "LEVEL", None)
+    r = solve_scene(sc, SolveSettings(accuracy=0.01))
+    assert r.decisions["exchange"]["levels"]["chosen_factor"] > 1
+    e = np.concatenate([s.e for s in r.receivers])
+    e_fine = np.concatenate([s.e for s in fine.receivers])
+    rms = float(np.sqrt(np.mean((e / e_fine - 1.0) ** 2)))
+    assert rms <= direct_mod.PATCH_ACCURACY_FACTOR * 0.01, rms
