@@ -613,6 +613,7 @@ class Photometry:
     light_output_ratio: float
     downward_flux_fraction: float
     seconds: float
+    luminous_area: SampledArea | None = None  # a luminaire with mirrors or covers: from its optics solve
 
 
 def _downward(result: PhotometryResult) -> float:
@@ -699,7 +700,8 @@ def _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symm
          f"(resolution {opt.settings['resolution']}, {opt.seconds['total']:.1f} s)")
     yield "photometry", 1, 1
     return Photometry(result, result.flux_emitted, scene.flux_unit, None, None, None, opt.lor,
-                      _downward(result), time.perf_counter() - t0)
+                      _downward(result), time.perf_counter() - t0,
+                      optics_photometry.optics_luminous_area(opt, result.symmetry))
 
 
 def photometry(*, progress=None, **kw) -> Photometry:
@@ -1159,10 +1161,13 @@ def photometry_datasheet(run: Photometry, *, emitter: Mesh | None = None, scene:
     r = run.result
     if r.unit != "cd":
         raise SolverError("the datasheet needs the table in cd: give the lamp flux in lumens (--flux-lm)")
-    if r.method == "optics":  # the luminous area of a luminaire seen through its mirrors and covers
-        raise SolverError("the datasheet and UGR table of a luminaire with mirrors or covers are not computed yet "
-                          "(its luminous area through them); its IES, LDT and light output ratio are")
-    if run.scene is not None:
+    if r.method == "optics":  # mirrors and covers: the area its optics solve saw light through
+        if run.luminous_area is None:
+            raise SolverError("photometry_datasheet: the luminaire optics' table carries no luminous area")
+        if not run.light_output_ratio > 0:
+            raise SolverError("the luminaire lets no light out: no light output ratio for the datasheet")
+        area, lamp = run.luminous_area, r.flux_out / run.light_output_ratio  # the bare lamps' output
+    elif run.scene is not None:
         if scene is None:
             raise SolverError("photometry_datasheet: a scene's table needs its scene (scene=)")
         if not run.light_output_ratio > 0:

@@ -523,6 +523,8 @@ class ViewSums:
     unit: np.ndarray
     weight: np.ndarray
     rays: int
+    emit_pixel: np.ndarray | None = None  # the view ray (pixel) of every hit on a lamp's front
+    unit_pixel: np.ndarray | None = None  # the view ray (pixel) of every unit hit (as unit)
 
 
 def trace_views(geo: Geometry, vr: ViewRays, n_views: int, lobe_rule) -> ViewSums:
@@ -536,8 +538,9 @@ def trace_views(geo: Geometry, vr: ViewRays, n_views: int, lobe_rule) -> ViewSum
     turn, split = vr.turn, np.zeros(len(o), dtype=bool)
     skip = np.full(len(o), -1, dtype=np.int64)
     ids = np.arange(len(o))
+    pix = np.arange(len(o))  # the view ray (pixel) each branch came from: the luminous area
     emit = np.zeros(2 * n_views)
-    units, uw, uvh = [], [], []
+    units, uw, uvh, upix, epix = [], [], [], [], []
     total = 0
     for depth in range(MAX_BOUNCES + 1):
         if len(o) == 0:
@@ -545,29 +548,34 @@ def trace_views(geo: Geometry, vr: ViewRays, n_views: int, lobe_rule) -> ViewSum
         total += len(o)
         h = cast(geo.bvh, o, d, skip=skip)
         k = h.hit
-        o, d, w, vh, turn, split, ids = o[k], d[k], w[k], vh[k], turn[k], split[k], ids[k]
+        o, d, w, vh, turn, split, ids, pix = o[k], d[k], w[k], vh[k], turn[k], split[k], ids[k], pix[k]
         t = h.triangle[k]
         s = surface_at(geo, o, d, type(h)(t, h.distance[k], h.u[k], h.v[k]))
         lit = s.front & (geo.exitance[t] > 0)
         emit += np.bincount(vh[lit], weights=w[lit] * geo.exitance[t[lit]] / np.pi, minlength=2 * n_views)
+        epix.append(pix[lit])
         un = geo.unit[t, s.front.astype(np.int64)]
         has = un >= 0
         units.append(un[has])
         uw.append(w[has] / np.pi)
         uvh.append(vh[has])
-        nxt = _continue(s, d, w, vh, turn, split, ids, t, lobe_rule, depth, floor)
-        o, d, w, vh, turn, split, ids, skip = nxt
-    return ViewSums(emit.reshape(n_views, 2), np.concatenate(uvh), np.concatenate(units),
-                    np.concatenate(uw), total)
+        upix.append(pix[has])
+        nxt = _continue(s, d, w, vh, turn, split, ids, t, lobe_rule, depth, floor, pix)
+        o, d, w, vh, turn, split, ids, skip, pix = nxt
+    cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)  # noqa: E731
+    return ViewSums(emit.reshape(n_views, 2), cat(uvh), cat(units), np.concatenate(uw) if uw else np.zeros(0),
+                    total, cat(epix), cat(upix))
 
 
-def _continue(s: SurfaceHit, d, w, vh, turn, split, ids, t, rule, depth, floor):
+def _continue(s: SurfaceHit, d, w, vh, turn, split, ids, t, rule, depth, floor, pix):
     """The continued rays after a hit: straight through (weight tau_r) and mirrored (rho_s; a lobe
-    as trace_views says, weight rho_s cos_i / cos_o per direction)."""
+    as trace_views says, weight rho_s cos_i / cos_o per direction); pix: each ray's pixel, which
+    its branches keep."""
     outs = []
     reg = s.tau_r > 0
     if reg.any():
-        outs.append((s.point[reg], d[reg], (w * s.tau_r)[reg], vh[reg], turn[reg], split[reg], ids[reg], t[reg]))
+        outs.append((s.point[reg], d[reg], (w * s.tau_r)[reg], vh[reg], turn[reg], split[reg], ids[reg], t[reg],
+                     pix[reg]))
     spec = s.rho_s > 0
     if spec.any():
         i = np.nonzero(spec)[0]
@@ -576,7 +584,7 @@ def _continue(s: SurfaceHit, d, w, vh, turn, split, ids, t, rule, depth, floor):
         sharp = s.spread[i] == 0
         if sharp.any():
             j = i[sharp]
-            outs.append((s.point[j], m[sharp], ws[sharp], vh[j], turn[j], split[j], ids[j], t[j]))
+            outs.append((s.point[j], m[sharp], ws[sharp], vh[j], turn[j], split[j], ids[j], t[j], pix[j]))
         for val in np.unique(s.spread[i][~sharp]):
             sel = ~sharp & (s.spread[i] == val)
             j = i[sel]
@@ -591,19 +599,19 @@ def _continue(s: SurfaceHit, d, w, vh, turn, split, ids, t, rule, depth, floor):
                 rep = lambda a: np.repeat(a, kk, axis=0)
                 outs.append((rep(s.point[jf]), dirs.reshape(-1, 3), wk.ravel(), rep(vh[jf]), rep(turn[jf]),
                              np.ones(len(jf) * kk, dtype=bool), rep(ids[jf]) * kk + np.tile(np.arange(kk), len(jf)),
-                             rep(t[jf])))
+                             rep(t[jf]), rep(pix[jf])))
             if (~first).any():
                 jl = j[~first]
                 u = rd_at(ids[jl], 2, depth + 1)
                 dirs = lobe_directions(m[sel][~first], s.normal[jl], float(val), u)
                 cos_new = np.abs(np.einsum("nj,nj->n", dirs, s.normal[jl]))
                 outs.append((s.point[jl], dirs, ws[sel][~first] * cos_new / s.cos_i[jl], vh[jl], turn[jl],
-                             split[jl], ids[jl], t[jl]))
+                             split[jl], ids[jl], t[jl], pix[jl]))
     if not outs:
         e = np.zeros(0)
         return (np.zeros((0, 3)), np.zeros((0, 3)), e, e.astype(np.int64), e, e.astype(bool),
-                e.astype(np.int64), e.astype(np.int64))
-    cat = [np.concatenate([x[k] for x in outs]) for k in range(8)]
+                e.astype(np.int64), e.astype(np.int64), e.astype(np.int64))
+    cat = [np.concatenate([x[k] for x in outs]) for k in range(9)]
     keep = cat[2] > floor
     return tuple(c[keep] for c in cat)
 
@@ -634,6 +642,8 @@ class OpticsResult:
     seconds: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     decisions: dict = field(default_factory=dict)
+    luminous_area_m2: np.ndarray | None = None  # (Nc, Ng) projected luminous area (optics.luminous_area)
+    luminous_area_error_m2: np.ndarray | None = None  # (Nc, Ng) from the pixel halves
 
 
 @dataclass(frozen=True)
@@ -787,14 +797,15 @@ def luminaire_geometry(lum: Luminaire) -> tuple[Geometry, Geometry | None]:
 def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: float = 2.5, resolution: int = 48,
                    lamp_rays_n: int = 1 << 16, unit_rays_n: int = 16, replicates: int = 4,
                    lobe_nodes_n: tuple | None = None, directions=None, tolerance: float | None = None,
-                   dim_check: bool = True) -> OpticsResult:
+                   dim_check: bool = True, full_below: bool = False) -> OpticsResult:
     """The intensity table I(C, gamma) (Type C, photometry.py's convention), the luminaire's flux out
     and LOR with their error estimates (module docstring). resolution: pixels across the
     luminaire's bounding diameter; lamp_rays_n per replicate; unit_rays_n per diffuse unit and
     replicate; lobe_nodes_n (radial, azimuthal) of the first semi-specular split per path, or
     None: one low-discrepancy lobe direction per pixel and bounce. tolerance (a relative error,
     e.g. 0.01): resolution and rays chosen by a pilot (choose_settings) instead. dim_check: skip
-    the directions a coarse look finds dim (intensity_table)."""
+    the directions a coarse look finds dim (intensity_table); full_below: but not those at or
+    below the horizontal (for the datasheet's luminous area and luminance)."""
     _check_settings(resolution, lamp_rays_n, unit_rays_n, replicates)
     nc, ng = check_steps(c_step_deg, gamma_step_deg, "none")
     ng += 1
@@ -813,7 +824,7 @@ def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: flo
     c_deg, g_deg = np.arange(nc) * c_step_deg, np.arange(ng) * gamma_step_deg
     cc, gg = np.meshgrid(c_deg, g_deg, indexing="ij")
     dirs = type_c_direction(cc.ravel(), gg.ravel()) if directions is None else directions
-    tab = intensity_table(geo, dirs, resolution, fb.radiosity, lobe_nodes_n, dim_check)
+    tab = intensity_table(geo, dirs, resolution, fb.radiosity, lobe_nodes_n, dim_check, full_below)
     decisions.update(tab.decisions)
     t3 = time.perf_counter()
     return _result(fb, tab, geo, emitted, c_deg, g_deg, (nc, ng) if directions is None else None, decisions,
@@ -836,6 +847,9 @@ def _result(fb: FluxBalance, tab, geo, emitted, c_deg, g_deg, shape, decisions, 
         {n: float(a) for n, a in zip(geo.names, fb.absorbed)}, float(np.mean([b.truncated for b in bals])),
         float(np.mean([(b.emitted - b.escaped - b.absorbed.sum() - b.truncated) / b.emitted for b in bals])))
     res.decisions = decisions
+    if tab.area is not None:
+        res.luminous_area_m2 = tab.area.reshape(shape) if shape else tab.area
+        res.luminous_area_error_m2 = tab.area_error.reshape(shape) if shape else tab.area_error
     for k, v in extra.items():
         setattr(res, k, v)
     return res
@@ -858,6 +872,8 @@ class Table:
     b_error: np.ndarray
     rays: int
     decisions: dict
+    area: np.ndarray | None = None  # (D,) m2 the projected luminous area (luminous_area)
+    area_error: np.ndarray | None = None  # (D,) m2 its error, from the halves as pixel_error
 
     @property
     def error(self) -> np.ndarray:
@@ -865,14 +881,16 @@ class Table:
 
 
 def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, lobe_n=None,
-                    dim_check: bool = True) -> Table:
+                    dim_check: bool = True, full_below: bool = False) -> Table:
     """The intensity toward each direction (module docstring, 2.): each distinct direction once (a
     table's poles repeat in every C plane). dim_check: first a look at every direction at
     resolution n // DIM_FACTOR; a direction whose intensity there is below DIM_SHARE x the look's
     I_max and whose error estimate is below half the error expected of the views at n (the look's
     RMS error scaled as N^-1.5: docs/photometry.md) keeps the look's value and estimate (a downlight
     above its horizon), the others are viewed at n. The kept directions raise the table's RMS
-    error by at most sqrt(1 + 1/4) (12 %) over viewing them all at n."""
+    error by at most sqrt(1 + 1/4) (12 %) over viewing them all at n. full_below: the directions at
+    or below the horizontal (gamma <= 90) are all viewed at n (the luminous area and the luminance
+    I / A_p there: a dim direction's coarse look is accurate relative to I_max, not to itself)."""
     rule = None if not lobe_n or min(lobe_n) < 1 else (lambda spread: lobe_quadrature(spread, lobe_n[0], lobe_n[1]))
     udirs, inverse = np.unique(np.round(np.asarray(dirs, dtype=np.float64), 12), axis=0, return_inverse=True)
     inverse = np.asarray(inverse).ravel()
@@ -880,24 +898,28 @@ def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, 
     rays, dec = 0, {"directions": int(len(dirs)), "distinct_directions": int(len(udirs))}
     emit = np.zeros((len(udirs), 2))
     diff = np.zeros((len(udirs), 2, len(b_rep)))
+    area = np.zeros((len(udirs), 2))
     todo = np.ones(len(udirs), dtype=bool)
     coarse = n // DIM_FACTOR
     if dim_check and coarse >= 4:
-        emit, diff, rays = _views(geo, udirs, coarse, b_rep, rule, index)
+        emit, diff, area, rays = _views(geo, udirs, coarse, b_rep, rule, index)
         inten, err = _halves(emit, diff)
         expected = float(np.sqrt(np.mean(err ** 2))) * DIM_FACTOR ** -1.5
         todo = (inten > DIM_SHARE * max(float(inten.max()), 1e-300)) | (2.0 * err > expected)
+        if full_below:
+            todo |= udirs[:, 2] <= 1e-12  # Type C: gamma <= 90 looks up at the luminaire from below
         dec["dim_directions"] = (f"{int((~todo).sum())} of {len(udirs)} kept from a look at resolution {coarse}: "
                                  f"intensity below {DIM_SHARE:.0%} of I_max and error below half the expected "
                                  f"{expected:.3g} at {n}")
     if todo.any():
-        emit[todo], diff[todo], r = _views(geo, udirs[todo], n, b_rep, rule, index[todo])
+        emit[todo], diff[todo], area[todo], r = _views(geo, udirs[todo], n, b_rep, rule, index[todo])
         rays += r
     halves = emit + diff.mean(2)  # (D, 2)
     pixel_err = HALVES_FACTOR * np.abs(halves[:, 0] - halves[:, 1])
     rep = diff.sum(1)  # (D, R)
     b_err = rep.std(1, ddof=1) / math.sqrt(rep.shape[1]) if rep.shape[1] > 1 else np.zeros(len(udirs))
-    return Table(halves.sum(1)[inverse], pixel_err[inverse], b_err[inverse], rays, dec)
+    return Table(halves.sum(1)[inverse], pixel_err[inverse], b_err[inverse], rays, dec, area.sum(1)[inverse],
+                 HALVES_FACTOR * np.abs(area[:, 0] - area[:, 1])[inverse])
 
 
 def _halves(emit, diff):
@@ -908,19 +930,42 @@ def _halves(emit, diff):
     return halves.sum(1), np.sqrt((HALVES_FACTOR * (halves[:, 0] - halves[:, 1])) ** 2 + b_err ** 2)
 
 
-def _views(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, rule, index: np.ndarray):
-    """(emission (D, 2), diffuse units (D, 2, R) per checkerboard half, rays) of the views of
-    `dirs` at resolution n; index: each view's own index (its grid's offset)."""
+class Views(NamedTuple):
+    """What the views of a set of directions collect, per direction and checkerboard half."""
+
+    emit: np.ndarray  # (D, 2) radiance x area from the lamps' fronts
+    diff: np.ndarray  # (D, 2, R) the diffuse units', per replicate's B
+    area: np.ndarray  # (D, 2) m2: the luminous area (luminous_area)
+    rays: int
+
+
+def luminous_area(vr: ViewRays, vs: ViewSums, lit_unit: np.ndarray, n_views: int) -> np.ndarray:
+    """(V, 2) the projected luminous area per view and checkerboard half: the area of the pixels
+    whose backward ray, or one of its branches through mirrors and panes, reaches a lamp's front
+    or a diffuse side that is lit (lit_unit: B > 0); each pixel counted once."""
+    lit = np.zeros(len(vr.origin), dtype=bool)
+    lit[vs.emit_pixel] = True
+    lit[vs.unit_pixel[lit_unit[vs.unit]]] = True
+    return np.bincount((vr.view * 2 + vr.half)[lit], weights=vr.weight[lit], minlength=2 * n_views).reshape(-1, 2)
+
+
+def _views(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, rule, index: np.ndarray) -> Views:
+    """The views of `dirs` at resolution n (Views); index: each view's own index (its grid's
+    offset). A unit is lit where a replicate's B is positive."""
     emit = np.zeros((len(dirs), 2))
     diff = np.zeros((len(dirs), 2, len(b_rep)))
+    area = np.zeros((len(dirs), 2))
+    lit_unit = (b_rep > 0).any(0) if len(b_rep) else np.zeros(len(geo.unit_tri), dtype=bool)
     rays = 0
     step = max(1, VIEW_RAYS // max(1, int(n * n * 1.3)))
     for s in range(0, len(dirs), step):
         dd = dirs[s:s + step]
-        vs = trace_views(geo, view_rays(geo, dd, n, index[s:s + step]), len(dd), rule)
+        vr = view_rays(geo, dd, n, index[s:s + step])
+        vs = trace_views(geo, vr, len(dd), rule)
         rays += vs.rays
         emit[s:s + len(dd)] = vs.emit
+        area[s:s + len(dd)] = luminous_area(vr, vs, lit_unit, len(dd))
         for r in range(len(b_rep)):
             diff[s:s + len(dd), :, r] = np.bincount(vs.vh, weights=vs.weight * b_rep[r][vs.unit],
                                                     minlength=2 * len(dd)).reshape(-1, 2)
-    return emit, diff, rays
+    return Views(emit, diff, area, rays)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..accuracy.estimate import ErrorEstimate
 from ..core.errors import SolverError
+from .glare import SampledArea
 from .optics import OpticsResult, compute_optics, luminaire_of
 from .photometry import SYMMETRY_TOL, PhotometryResult, allowed_symmetries, beam_angle, check_steps, \
     detect_symmetry, flux_integral, symmetrise
@@ -26,7 +27,9 @@ def luminaire_photometry(scene, *, c_step_deg=5.0, gamma_step_deg=2.5, resolutio
     the luminaire's bounding diameter (fixed; the error is still estimated); else tolerance, the
     target relative RMS error of the table (of I_max), picks resolution and rays by a pilot.
     symmetry: auto (detected within SYMMETRY_TOL of I_max and then averaged over), none, or one
-    the C step allows; the full table is always computed."""
+    the C step allows; the full table is always computed, every direction at or below the
+    horizontal at full resolution (optics.intensity_table's full_below: the datasheet's luminous
+    area and luminance I / A_p there, optics_luminous_area, are as good as the bright directions')."""
     t0 = time.perf_counter()
     check_steps(c_step_deg, gamma_step_deg, "none")
     if symmetry not in ("auto", *allowed_symmetries(c_step_deg)):
@@ -36,10 +39,11 @@ def luminaire_photometry(scene, *, c_step_deg=5.0, gamma_step_deg=2.5, resolutio
     if lum.lamp_flux <= 0:
         raise SolverError("the scene's luminaire emits nothing (no emitter with a positive flux)")
     if resolution is not None:
-        opt = compute_optics(lum, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg, resolution=int(resolution))
+        opt = compute_optics(lum, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg, resolution=int(resolution),
+                             full_below=True)
     else:
         opt = compute_optics(lum, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg,
-                             tolerance=tolerance if tolerance is not None else 0.01)
+                             tolerance=tolerance if tolerance is not None else 0.01, full_below=True)
     return _as_photometry(scene, opt, symmetry, time.perf_counter() - t0), opt
 
 
@@ -75,3 +79,23 @@ def _as_photometry(scene, opt: OpticsResult, symmetry: str, seconds: float) -> P
         photometric_centre=(0.5 * (lo + hi)).tolist(), photometric_distance_m=None, size_m=(hi - lo).tolist(),
         method="optics", resolution=int(opt.settings.get("resolution") or 0) or None, decisions=decisions,
         seconds=seconds, error_estimate=estimate)
+
+
+def optics_luminous_area(opt: OpticsResult, symmetry: str) -> SampledArea:
+    """A_p(C, gamma), the luminaire's projected luminous area toward each direction of its table,
+    for the datasheet's luminance and UGR (solves/datasheet.py): the area of the backward parallel
+    views' pixels whose ray carries light, that is reaches a lamp's front or a lit diffuse side
+    (B > 0), directly or through mirrors and panes (optics.luminous_area), averaged over the
+    table's symmetry as the table is (so that light and area are zero together)."""
+    if opt.luminous_area_m2 is None:
+        raise SolverError("the optics solve computed no luminous area (a table of given directions)")
+    area = symmetrise(opt.luminous_area_m2, opt.c_angles_deg, symmetry)
+    peak = float(area.max())
+    err = float(np.sqrt((opt.luminous_area_error_m2 ** 2).mean()) / peak) if peak > 0 else 0.0
+    res = opt.settings.get("resolution")
+    return SampledArea(np.asarray(opt.c_angles_deg, float), np.asarray(opt.gamma_angles_deg, float), area,
+                       f"hemilux's projected luminous area through the luminaire's mirrors and covers: the "
+                       f"pixels of the intensity table's parallel views ({res} px across the luminaire) whose "
+                       f"backward ray reaches a lamp's front or a lit diffuse side, directly or through "
+                       f"mirrors and panes, on the table's grid ({symmetry} symmetry, as the table), "
+                       f"interpolated; pixel error {err:.2%} RMS of the largest area")
