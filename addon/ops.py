@@ -49,6 +49,7 @@ class EmitterInput:
     flux: dict                     # {"flux_lm": F} or {"flux_w": F}
     reflectance: float
     patch_size_m: float | None
+    optics: dict = field(default_factory=dict)  # its material beyond reflectance (scene_io.optics_keys_of)
 
 
 @dataclass
@@ -166,7 +167,7 @@ def _emitter_input(ob, depsgraph, m, unit, warnings) -> EmitterInput:
                         f"recalculate them outside (Edit Mode, Mesh > Normals)")
     return EmitterInput(ob.name, mesh, {"flux_lm" if hx.flux_unit == "LM" else "flux_w": float(hx.flux)},
                         scene_io.reflectance_of(ob),
-                        hx.emitter_patch_size * m if hx.emitter_patch_size > 0 else None)
+                        hx.emitter_patch_size * m if hx.emitter_patch_size > 0 else None, scene_io.optics_keys_of(ob))
 
 
 def gather(context) -> Inputs:
@@ -200,7 +201,8 @@ def gather(context) -> Inputs:
     for item, stem in zip(recs + grd, _file_stems([r.name for r in recs + grd])):
         item.file_stem = stem
     occ_optics = [scene_io.optics_keys_of(o) for o in occluders]
-    optics = any(occ_optics) or any(r.optics for r in recs)  # mirrors, covers: the scene solve's luminaires
+    # mirrors, covers (a lamp's own too): the scene solve's luminaires
+    optics = any(occ_optics) or any(r.optics for r in recs) or any(e.optics for e in ems)
     scene_solve = len(ems) > 1 or bool(grd) or bool(s.interreflections) or optics
     return Inputs(
         emitters=ems, unit=s.unit, occluders=occ, occluder_names=[o.name for o in occluders],
@@ -225,7 +227,7 @@ def solver_scene(inp: Inputs):
     it = iter(stems)
     for e in inp.emitters:
         objs.append(solver.SceneObject(next(it), e.mesh, "emitter", **e.flux, reflectance=e.reflectance,
-                                       patch_size_m=e.patch_size_m))
+                                       patch_size_m=e.patch_size_m, **e.optics))
         names.append(e.name)
     for r in inp.receivers:
         objs.append(solver.SceneObject(next(it), r.mesh, "receiver", reflectance=r.reflectance,
@@ -629,7 +631,8 @@ def _lamp_datasheet(run, meshes, name, asked: bool, warnings):
 def _luminaire_scene(lamp, others, meshes, flux):
     """The lamp and the objects around it (their reflectances and material keys) as a solver Scene."""
     stems = _file_stems([ob.name for ob in (lamp, *others)])
-    objs = [solver.SceneObject(stems[0], meshes[0], "emitter", **flux, reflectance=scene_io.reflectance_of(lamp))]
+    objs = [solver.SceneObject(stems[0], meshes[0], "emitter", **flux, reflectance=scene_io.reflectance_of(lamp),
+                               **scene_io.optics_keys_of(lamp))]
     objs += [solver.SceneObject(st, me, "occluder", reflectance=scene_io.reflectance_of(ob), **scene_io.optics_keys_of(ob))
              for st, me, ob in zip(stems[1:], meshes[1:], others)]
     return solver.Scene(objs, [])
@@ -671,7 +674,8 @@ def export_photometry(context, datasheet: bool = False) -> tuple:
     table = dict(c_step_deg=float(s.photometry_c_step), gamma_step_deg=float(s.photometry_gamma_step),
                  resolution=s.photometry_resolution or None, tolerance=float(s.tolerance))
     optical = [ob for ob in (*occluders, *role_objects(scene)[1]) if scene_io.optics_keys_of(ob)]
-    if optical:  # mirrors or covers: the luminaire optics (api.scene_photometry, as photometry --scene)
+    if optical or scene_io.optics_keys_of(lamp):  # mirrors or covers (the lamp's own too): the luminaire
+        # optics (api.scene_photometry, as photometry --scene)
         occluders = [*occluders, *(ob for ob in optical if ob not in occluders)]
         meshes += [scene_io.solid(ob, depsgraph, m, warnings) for ob in occluders[len(meshes) - 1:]]
         run = api.scene_photometry(scene=_luminaire_scene(lamp, occluders, meshes, flux),

@@ -135,3 +135,64 @@ def test_export_photometry_through_the_mirrors(extension):
     black, _, _ = ops.export_photometry(bpy.context)
     assert black.result.method != "optics"
     assert mirror_out > 1.05 * black.result.flux_out, (mirror_out, black.result.flux_out)
+
+
+def test_an_emitters_own_material_reaches_the_solver(extension):
+    """A lamp's material beyond Lambert (its Principled BSDF or the override) goes to the solver
+    as any other object's: before, the emitter kept only its diffuse share (0 for a full metal)."""
+    lamp, _ = square_over_desk(0.2, 0.5)
+    lamp.data.materials.append(_principled(extension, "Chrome", metallic=1.0, roughness=0.2))
+    ops = extension.addon.ops
+    inp = ops.gather(bpy.context)
+    sc, _ = ops.solver_scene(inp)
+    e = next(o for o in sc.objects if o.name == "Lamp")
+    spread = math.degrees(2 * math.atan(0.2 ** 2 / math.sqrt(2)))
+    assert e.role == "emitter" and e.specular == pytest.approx(RHO, abs=1e-6)
+    assert e.spread_deg == pytest.approx(spread, abs=1e-3) and e.reflectance == pytest.approx(0.0, abs=1e-6)
+    assert sc.has_optics and inp.scene_solve
+    hx = lamp.hemilux
+    hx.optics_source, hx.specular, hx.spread_deg, hx.transmittance_regular = "CUSTOM", 0.0, 0.0, 0.5
+    e = next(o for o in ops.solver_scene(ops.gather(bpy.context))[0].objects if o.name == "Lamp")
+    assert e.transmittance_regular == pytest.approx(0.5) and e.specular is None
+    hx.transmittance_regular = 0.0
+    inp = ops.gather(bpy.context)
+    assert not ops.solver_scene(inp)[0].has_optics  # nothing beyond Lambert left: the plain paths
+
+
+def test_export_photometry_with_a_mirror_lamp(extension):
+    """Export Photometry of the lamp in the box (diffuse 0.7, specular 0.1: the optics path either
+    way), the lamp itself a mirror (override, specular 0.9 on its front): the table is the optics
+    solve of the Scene with the lamp's keys (the same numbers as the solver's API on it: the rays
+    are low-discrepancy, deterministic), the lamp's mirror raises the flux out over the same lamp
+    black (what the walls send back onto its face is reflected instead of absorbed: the same rays,
+    so any increase is the mirror's), and the datasheet's UGR table is written (its luminous area
+    from the optics)."""
+    from test_addon_scene import luminaire  # noqa: E402
+    lamp, _, box = luminaire()
+    box.hemilux.reflectance = 0.7
+    box.hemilux.optics_source, box.hemilux.specular = "CUSTOM", 0.1
+    lamp.hemilux.reflectance_source, lamp.hemilux.reflectance = "CUSTOM", 0.0
+    lamp.hemilux.flux_unit, lamp.hemilux.flux = "LM", 100.0
+    s = bpy.context.scene.hemilux
+    s.photometry_c_step, s.photometry_gamma_step, s.photometry_resolution = 45.0, 15.0, 16
+    ops, solver = extension.addon.ops, extension.solver
+    black, _, _ = ops.export_photometry(bpy.context)
+    assert black.result.method == "optics"
+    lamp.hemilux.optics_source, lamp.hemilux.specular = "CUSTOM", 0.9
+    run, files, warnings = ops.export_photometry(bpy.context)
+    assert run.result.method == "optics" and any(f.endswith("_ugr.csv") for f in files), (files, warnings)
+    assert not any("datasheet" in w for w in warnings), warnings
+    sio = extension.addon.scene_io
+    meshes = [sio.solid(ob, bpy.context.evaluated_depsgraph_get(), 1.0, []) for ob in (lamp, box)]
+    sc = ops._luminaire_scene(lamp, [box], meshes, {"flux_lm": 100.0})
+    assert sc.objects[0].role == "emitter" and sc.objects[0].specular == pytest.approx(0.9)
+    ref = solver.api.scene_photometry(scene=sc, settings=solver.SolveSettings(), c_step_deg=45.0,
+                                      gamma_step_deg=15.0, resolution=16, tolerance=float(s.tolerance))
+    np.testing.assert_allclose(run.result.intensity_cd, ref.result.intensity_cd, rtol=1e-12, atol=0)
+    gain = run.light_output_ratio - black.light_output_ratio  # the forward balances' (bare lamp: 100 lm)
+    lost = black.result.decisions["absorbed"]["Lamp"] / 100.0
+    print(f"\nmirror lamp: LOR {run.light_output_ratio:.4f}, black lamp {black.light_output_ratio:.4f}, "
+          f"which absorbs {lost:.4f} of the lamp flux")
+    # every radiosity only grows with the lamp's mirror (a non-negative transfer gained a term), so
+    # the box absorbs no less: the gain is at most what the black lamp absorbed
+    assert 0 < gain <= lost, (gain, lost)
