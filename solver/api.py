@@ -672,7 +672,7 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
     _check_scene_scale(scene)
     if scene.has_optics:  # mirrors and covers: the luminaire optics (solves/optics_photometry.py)
         return (yield from _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry,
-                                                    tolerance, info, t0))
+                                                    tolerance, info, t0, workers))
     sres = yield from relay(radiosity.scene_steps(scene, settings, workers),
                             lambda stage, done, total: ("scene", done, total))
     info(f"scene: escaped {sres.escaped_flux:.5g} {scene.flux_unit} of {sres.emitted_flux:.5g}, "
@@ -689,12 +689,15 @@ def scene_photometry_steps(*, scene: Scene, settings: SolveSettings, workers: in
                       _downward(result), time.perf_counter() - t0)
 
 
-def _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry, tolerance, info, t0):
+def _optics_photometry_steps(scene, c_step_deg, gamma_step_deg, resolution, symmetry, tolerance, info, t0,
+                             workers=1):
     """scene_photometry_steps for a luminaire with mirrors or covers: the optics solve's table, flux
-    out and LOR (forward balance over the bare lamps'); no scene solve (Photometry.scene None)."""
+    out and LOR (forward balance over the bare lamps'), its backward views over `workers`
+    processes; no scene solve (Photometry.scene None)."""
     yield "photometry", 0, 1
     result, opt = optics_photometry.luminaire_photometry(scene, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg,
-                                       resolution=resolution, symmetry=symmetry, tolerance=tolerance)
+                                       resolution=resolution, symmetry=symmetry, tolerance=tolerance,
+                                       workers=workers)
     info(f"luminaire optics: flux out {opt.flux_out:.5g} {scene.flux_unit} of {opt.flux_emitted:.5g}, light "
          f"output ratio {opt.lor:.4f} +- {opt.lor_se:.2g}, table RMS error {opt.rms_error:.2%} of I_max "
          f"(resolution {opt.settings['resolution']}, {opt.seconds['total']:.1f} s)")

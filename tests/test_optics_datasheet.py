@@ -159,3 +159,22 @@ def test_downlight_ugr_against_eulumdat_ugr(tmp_path):
           f"(area bounds {lo:+.2f} ... {hi:+.2f})")
     assert np.isfinite(ours).all()
     assert (d >= lo - 0.25).all() and (d <= hi + 0.25).all(), (d, lo, hi)
+
+
+@pytest.mark.slow
+def test_views_on_two_processes_give_the_same_numbers():
+    """The backward views split over 2 processes (optics.views_split: whole batches, so every ray
+    keeps its index and its lobe directions) give the numbers of 1 process, bit for bit: a
+    semi-specular tube (spread 3 degrees, one low-discrepancy lobe direction per bounce) over a
+    Lambertian floor, 40 directions at 128 px (about 12 views per batch: 4 batches)."""
+    from test_optics import tube
+    lum = tube(walls=material_from_keys("wall", {"specular": 0.8, "spread_deg": 3.0, "reflectance": 0.1}))
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(40, 3))
+    d[:, 2] = np.abs(d[:, 2])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    kw = dict(resolution=128, lamp_rays_n=1024, unit_rays_n=4, replicates=2, directions=d)
+    one, two = compute_optics(lum, **kw), compute_optics(lum, workers=2, **kw)
+    for field_ in ("intensity", "intensity_error", "luminous_area_m2", "luminous_area_error_m2"):
+        assert np.array_equal(getattr(one, field_), getattr(two, field_)), field_
+    assert one.rays == two.rays and one.intensity.max() > 0

@@ -43,6 +43,7 @@ from ..core.errors import SolverError
 from ..core.materials import Material, lobe_directions, lobe_nodes, lobe_quadrature, \
     material_from_keys, reflect, tangent_basis
 from ..core.mesh import Mesh, triangle_geometry
+from ..core.pool import Runner, split_blocks
 from ..core.scene import emitted_flux
 from ..formats.meshio import read_mesh
 from ..formfactors.raycast import build_bvh, cast
@@ -797,7 +798,7 @@ def luminaire_geometry(lum: Luminaire) -> tuple[Geometry, Geometry | None]:
 def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: float = 2.5, resolution: int = 48,
                    lamp_rays_n: int = 1 << 16, unit_rays_n: int = 16, replicates: int = 4,
                    lobe_nodes_n: tuple | None = None, directions=None, tolerance: float | None = None,
-                   dim_check: bool = True, full_below: bool = False) -> OpticsResult:
+                   dim_check: bool = True, full_below: bool = False, workers: int = 1) -> OpticsResult:
     """The intensity table I(C, gamma) (Type C, photometry.py's convention), the luminaire's flux out
     and LOR with their error estimates (module docstring). resolution: pixels across the
     luminaire's bounding diameter; lamp_rays_n per replicate; unit_rays_n per diffuse unit and
@@ -805,7 +806,8 @@ def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: flo
     None: one low-discrepancy lobe direction per pixel and bounce. tolerance (a relative error,
     e.g. 0.01): resolution and rays chosen by a pilot (choose_settings) instead. dim_check: skip
     the directions a coarse look finds dim (intensity_table); full_below: but not those at or
-    below the horizontal (for the datasheet's luminous area and luminance)."""
+    below the horizontal (for the datasheet's luminous area and luminance). workers: processes for
+    the backward views (views_split; the numbers are those of one process)."""
     _check_settings(resolution, lamp_rays_n, unit_rays_n, replicates)
     nc, ng = check_steps(c_step_deg, gamma_step_deg, "none")
     ng += 1
@@ -824,7 +826,11 @@ def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: flo
     c_deg, g_deg = np.arange(nc) * c_step_deg, np.arange(ng) * gamma_step_deg
     cc, gg = np.meshgrid(c_deg, g_deg, indexing="ij")
     dirs = type_c_direction(cc.ravel(), gg.ravel()) if directions is None else directions
-    tab = intensity_table(geo, dirs, resolution, fb.radiosity, lobe_nodes_n, dim_check, full_below)
+    runner = Runner(workers)
+    try:
+        tab = intensity_table(geo, dirs, resolution, fb.radiosity, lobe_nodes_n, dim_check, full_below, runner)
+    finally:
+        runner.close()
     decisions.update(tab.decisions)
     t3 = time.perf_counter()
     return _result(fb, tab, geo, emitted, c_deg, g_deg, (nc, ng) if directions is None else None, decisions,
@@ -881,7 +887,7 @@ class Table:
 
 
 def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, lobe_n=None,
-                    dim_check: bool = True, full_below: bool = False) -> Table:
+                    dim_check: bool = True, full_below: bool = False, runner: Runner | None = None) -> Table:
     """The intensity toward each direction (module docstring, 2.): each distinct direction once (a
     table's poles repeat in every C plane). dim_check: first a look at every direction at
     resolution n // DIM_FACTOR; a direction whose intensity there is below DIM_SHARE x the look's
@@ -890,8 +896,8 @@ def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, 
     above its horizon), the others are viewed at n. The kept directions raise the table's RMS
     error by at most sqrt(1 + 1/4) (12 %) over viewing them all at n. full_below: the directions at
     or below the horizontal (gamma <= 90) are all viewed at n (the luminous area and the luminance
-    I / A_p there: a dim direction's coarse look is accurate relative to I_max, not to itself)."""
-    rule = None if not lobe_n or min(lobe_n) < 1 else (lambda spread: lobe_quadrature(spread, lobe_n[0], lobe_n[1]))
+    I / A_p there: a dim direction's coarse look is accurate relative to I_max, not to itself).
+    runner: the views split over its processes (views_split: the same numbers as in one)."""
     udirs, inverse = np.unique(np.round(np.asarray(dirs, dtype=np.float64), 12), axis=0, return_inverse=True)
     inverse = np.asarray(inverse).ravel()
     index = np.arange(len(udirs))
@@ -902,7 +908,7 @@ def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, 
     todo = np.ones(len(udirs), dtype=bool)
     coarse = n // DIM_FACTOR
     if dim_check and coarse >= 4:
-        emit, diff, area, rays = _views(geo, udirs, coarse, b_rep, rule, index)
+        emit, diff, area, rays = views_split(geo, udirs, coarse, b_rep, lobe_n, index, runner)
         inten, err = _halves(emit, diff)
         expected = float(np.sqrt(np.mean(err ** 2))) * DIM_FACTOR ** -1.5
         todo = (inten > DIM_SHARE * max(float(inten.max()), 1e-300)) | (2.0 * err > expected)
@@ -912,7 +918,8 @@ def intensity_table(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, 
                                  f"intensity below {DIM_SHARE:.0%} of I_max and error below half the expected "
                                  f"{expected:.3g} at {n}")
     if todo.any():
-        emit[todo], diff[todo], area[todo], r = _views(geo, udirs[todo], n, b_rep, rule, index[todo])
+        emit[todo], diff[todo], area[todo], r = views_split(geo, udirs[todo], n, b_rep, lobe_n, index[todo],
+                                                            runner)
         rays += r
     halves = emit + diff.mean(2)  # (D, 2)
     pixel_err = HALVES_FACTOR * np.abs(halves[:, 0] - halves[:, 1])
@@ -957,7 +964,7 @@ def _views(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, rule, ind
     area = np.zeros((len(dirs), 2))
     lit_unit = (b_rep > 0).any(0) if len(b_rep) else np.zeros(len(geo.unit_tri), dtype=bool)
     rays = 0
-    step = max(1, VIEW_RAYS // max(1, int(n * n * 1.3)))
+    step = _batch(n)
     for s in range(0, len(dirs), step):
         dd = dirs[s:s + step]
         vr = view_rays(geo, dd, n, index[s:s + step])
@@ -969,3 +976,49 @@ def _views(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, rule, ind
             diff[s:s + len(dd), :, r] = np.bincount(vs.vh, weights=vs.weight * b_rep[r][vs.unit],
                                                     minlength=2 * len(dd)).reshape(-1, 2)
     return Views(emit, diff, area, rays)
+
+
+def _batch(n: int) -> int:
+    """Views traced at once at resolution n (about VIEW_RAYS rays)."""
+    return max(1, VIEW_RAYS // max(1, int(n * n * 1.3)))
+
+
+def _lobe_rule(lobe_n):
+    """The first semi-specular split's quadrature for lobe_n (radial, azimuthal), or None."""
+    if not lobe_n or min(lobe_n) < 1:
+        return None
+    return lambda spread: lobe_quadrature(spread, lobe_n[0], lobe_n[1])
+
+
+class ViewJob(NamedTuple):
+    """A block of views for a worker process (view_job)."""
+
+    geo: Geometry
+    dirs: np.ndarray
+    n: int
+    b_rep: np.ndarray
+    lobe_n: tuple | None
+    index: np.ndarray
+
+
+def view_job(job: ViewJob) -> Views:
+    return _views(job.geo, job.dirs, job.n, job.b_rep, _lobe_rule(job.lobe_n), job.index)
+
+
+def views_split(geo: Geometry, dirs: np.ndarray, n: int, b_rep: np.ndarray, lobe_n, index: np.ndarray,
+                runner: Runner | None) -> Views:
+    """_views of `dirs` over the runner's processes (none, or one worker: in this process). The
+    blocks are whole batches of _batch(n) views, the batches one process traces, so every ray has
+    the index it has in one process (its lobe directions follow it): the same numbers."""
+    step = _batch(n)
+    nb = -(-len(dirs) // step)
+    if runner is None or runner.workers <= 1 or nb < 2:
+        return _views(geo, dirs, n, b_rep, _lobe_rule(lobe_n), index)
+    bounds = np.minimum(split_blocks(nb, runner.workers) * step, len(dirs))
+    jobs = [ViewJob(geo, dirs[a:b], n, b_rep, tuple(lobe_n) if lobe_n else None, index[a:b])
+            for a, b in zip(bounds[:-1], bounds[1:])]
+    parts = [None] * len(jobs)
+    for i, v in runner.run(view_job, jobs):
+        parts[i] = v
+    return Views(np.concatenate([v.emit for v in parts]), np.concatenate([v.diff for v in parts]),
+                 np.concatenate([v.area for v in parts]), sum(v.rays for v in parts))

@@ -22,14 +22,15 @@ from .photometry import SYMMETRY_TOL, PhotometryResult, allowed_symmetries, beam
 
 
 def luminaire_photometry(scene, *, c_step_deg=5.0, gamma_step_deg=2.5, resolution=None, symmetry="auto",
-                         tolerance=None) -> tuple[PhotometryResult, OpticsResult]:
+                         tolerance=None, workers: int = 1) -> tuple[PhotometryResult, OpticsResult]:
     """(PhotometryResult, OpticsResult) of the scene as one luminaire. resolution: pixels across
     the luminaire's bounding diameter (fixed; the error is still estimated); else tolerance, the
     target relative RMS error of the table (of I_max), picks resolution and rays by a pilot.
     symmetry: auto (detected within SYMMETRY_TOL of I_max and then averaged over), none, or one
     the C step allows; the full table is always computed, every direction at or below the
     horizontal at full resolution (optics.intensity_table's full_below: the datasheet's luminous
-    area and luminance I / A_p there, optics_luminous_area, are as good as the bright directions')."""
+    area and luminance I / A_p there, optics_luminous_area, are as good as the bright directions').
+    workers: processes for the backward views (the same numbers as one)."""
     t0 = time.perf_counter()
     check_steps(c_step_deg, gamma_step_deg, "none")
     if symmetry not in ("auto", *allowed_symmetries(c_step_deg)):
@@ -40,10 +41,11 @@ def luminaire_photometry(scene, *, c_step_deg=5.0, gamma_step_deg=2.5, resolutio
         raise SolverError("the scene's luminaire emits nothing (no emitter with a positive flux)")
     if resolution is not None:
         opt = compute_optics(lum, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg, resolution=int(resolution),
-                             full_below=True)
+                             full_below=True, workers=workers)
     else:
         opt = compute_optics(lum, c_step_deg=c_step_deg, gamma_step_deg=gamma_step_deg,
-                             tolerance=tolerance if tolerance is not None else 0.01, full_below=True)
+                             tolerance=tolerance if tolerance is not None else 0.01, full_below=True,
+                             workers=workers)
     return _as_photometry(scene, opt, symmetry, time.perf_counter() - t0), opt
 
 
