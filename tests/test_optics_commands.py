@@ -160,3 +160,22 @@ def test_a_mirror_in_no_luminaire_is_refused(tmp_path):
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and "'Mirror'" in lines[0] and "luminaire" in lines[0], p.stderr
     assert "Traceback" not in p.stderr and not out.exists()
+
+
+@pytest.mark.slow
+def test_the_accuracy_governs_the_caps():
+    """The mirror tube's far points at accuracy 0.005: the caps' pilot (16 cells, extrapolated as
+    N^-1.5) chose 57 cells, where the estimate was 0.94 % RMS and the actual error up to 1.4 %; the
+    run now measures its own rate and goes on (radiosity/luminaires.py, optics_gather.
+    refined_resolution). Bound: the accuracy plus the far field's 0.2 % at d = 50 m
+    (test_scene_grid_lit_through_mirrors); the estimate within the accuracy. An accuracy the
+    largest cap (256 cells) cannot give is said in a warning."""
+    scene, ref = _tube_scene()
+    res = api.scene(scene=scene, settings=SolveSettings(accuracy=0.005))
+    e = res.result.grids[0].e
+    est = res.result.decisions["luminaires"]["Floor"]["error_estimate"]
+    assert np.abs(e / ref - 1).max() <= 0.005 + 0.002, (e / ref - 1, est)
+    assert est["rms"] <= 0.005 and not api.decision_warnings(res.result.decisions)
+    tight = api.scene(scene=scene, settings=SolveSettings(accuracy=2e-4))
+    warnings = api.decision_warnings(tight.result.decisions)
+    assert len(warnings) == 1 and "accuracy 0.0002 is not met" in warnings[0], warnings

@@ -833,12 +833,16 @@ def compute_optics(lum: Luminaire, c_step_deg: float = 15.0, gamma_step_deg: flo
         runner.close()
     decisions.update(tab.decisions)
     t3 = time.perf_counter()
-    return _result(fb, tab, geo, emitted, c_deg, g_deg, (nc, ng) if directions is None else None, decisions,
+    res = _result(fb, tab, geo, emitted, c_deg, g_deg, (nc, ng) if directions is None else None, decisions,
                    rays={"forward": fb.rays, "views": tab.rays},
                    seconds={"build": t1 - t0, "forward": t2 - t1, "views": t3 - t2, "total": t3 - t0},
                    settings={"resolution": resolution, "lamp_rays": lamp_rays_n, "unit_rays": unit_rays_n,
                              "replicates": replicates, "lobe_nodes": list(lobe_nodes_n or ()), "c_step": c_step_deg,
                              "gamma_step": gamma_step_deg, "tolerance": tolerance})
+    if tolerance is not None and res.rms_error > tolerance:  # the pilot's extrapolation fell short: say so
+        res.decisions["warnings"] = [f"the tolerance {tolerance:g} is not met: the table's estimated RMS error is "
+                                     f"{res.rms_error:.3g} of I_max at resolution {resolution} (a pilot chose it)"]
+    return res
 
 
 def _result(fb: FluxBalance, tab, geo, emitted, c_deg, g_deg, shape, decisions, **extra) -> OpticsResult:

@@ -141,3 +141,22 @@ def resolution_for(pilot: PointLight, n0: int, target: float) -> int:
     if rel <= 0:
         return MIN_RESOLUTION
     return int(np.clip(math.ceil(n0 * (rel / target) ** (2.0 / 3.0)), MIN_RESOLUTION, MAX_RESOLUTION))
+
+
+def pixel_rms(light: PointLight) -> float:
+    """The relative RMS of the cells' error alone (relative_rms without the replicates' B)."""
+    return relative_rms(PointLight(light.e, light.pixel_error, np.zeros_like(light.e), light.rays))[0]
+
+
+def refined_resolution(n0: int, rms0: float, n1: int, rms1: float, target: float) -> int | None:
+    """Cells across a cap for a relative RMS cells' error `target` after a pilot (n0, rms0) and a run
+    (n1 > n0, rms1) that missed it, at the rate measured between them (rms ~ N^-p, p = ln(rms0 /
+    rms1) / ln(n1 / n0) taken within 0.5 ... 1.5: the N^-1.5 of resolution_for is the best case; a
+    cap whose light comes through many mirror images' edges converges slower, the mirror tube about
+    as N^-0.8), 10 % more for the rate's own error; None: the target is met, or n1 is
+    MAX_RESOLUTION already."""
+    if not rms1 > target or n1 >= MAX_RESOLUTION:
+        return None
+    p = math.log(rms0 / rms1) / math.log(n1 / n0) if rms0 > rms1 > 0 and n1 > n0 else 0.5
+    p = min(max(p, 0.5), 1.5)
+    return int(np.clip(math.ceil(1.1 * n1 * (rms1 / target) ** (1.0 / p)), n1 + 1, MAX_RESOLUTION))

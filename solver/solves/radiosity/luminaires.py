@@ -47,7 +47,7 @@ from ...core.pool import split_blocks
 from ...core.scene import OPTICS_KEYS, Scene
 from ...formfactors.raycast import build_bvh, cast
 from ..optics import FluxBalance, Luminaire, Part, assemble, flux_balance, luminaire_geometry, luminaire_of
-from ..optics_gather import PointLight, point_light, relative_rms, resolution_for
+from ..optics_gather import PointLight, pixel_rms, point_light, refined_resolution, relative_rms, resolution_for
 from .balance import balance_stage
 from .direct import Direct, direct_stage
 from .exchange import exchange_stage
@@ -204,16 +204,17 @@ def _light_at(run: LuminaireRun, points, normals, n, workers, runner, stage):
 
 
 def _cells(run: LuminaireRun, points, normals, accuracy, workers, runner):
-    """(cells across a cap, the pilot's decision): a pilot at PILOT_CELLS on PILOT_POINTS of the
-    points, extrapolated (optics_gather.resolution_for) to ACCURACY_SHARE x the accuracy."""
+    """(cells across a cap, the pilot's decision, the pilot's cells' error): a pilot at PILOT_CELLS on
+    PILOT_POINTS of the points, extrapolated (optics_gather.resolution_for) to ACCURACY_SHARE x the
+    accuracy."""
     if accuracy is None:
-        return FIXED_CELLS, f"{FIXED_CELLS} (no accuracy given)"
+        return FIXED_CELLS, f"{FIXED_CELLS} (no accuracy given)", None
     idx = np.unique(np.linspace(0, len(points) - 1, min(PILOT_POINTS, len(points))).round().astype(np.int64))
     pilot = yield from _light_at(run, points[idx], normals[idx], PILOT_CELLS, workers, runner, "luminaire pilot")
     n = resolution_for(pilot, PILOT_CELLS, ACCURACY_SHARE * accuracy)
-    rms, _ = relative_rms(PointLight(pilot.e, pilot.pixel_error, np.zeros(len(idx)), 0))
+    rms = pixel_rms(pilot)
     return n, (f"{n} for accuracy {accuracy:g}: a pilot at {PILOT_CELLS} on {len(idx)} points estimated "
-               f"{rms:.3g} (relative RMS of its cells' error), scaled as N^-1.5")
+               f"{rms:.3g} (relative RMS of its cells' error), scaled as N^-1.5"), rms
 
 
 def leaving_shares(run: LuminaireRun, n_obj: int):
@@ -260,6 +261,7 @@ class LuminaireLight:
     cells: int
     decision: str
     rays: int
+    warnings: tuple = ()
 
 
 def _luminaire_light(run: LuminaireRun, s, settings, workers, runner):
@@ -268,19 +270,28 @@ def _luminaire_light(run: LuminaireRun, s, settings, workers, runner):
     outside = np.concatenate([~own_obj, np.ones(len(s.all_pts) - s.n_pat, dtype=bool)])
     pts, nrm = s.all_pts[outside], s.all_nrm[outside]
     at = np.zeros(len(s.all_pts))
-    n, why, est, rays = 0, "no result point outside the luminaire", None, 0
+    n, why, est, rays, warn = 0, "no result point outside the luminaire", None, 0, ()
     if len(pts):
-        n, why = yield from _cells(run, pts, nrm, settings.accuracy, workers, runner)
+        n, why, pilot_rms = yield from _cells(run, pts, nrm, settings.accuracy, workers, runner)
         light = yield from _light_at(run, pts, nrm, n, workers, runner, "luminaire light")
+        n2 = None if pilot_rms is None else refined_resolution(PILOT_CELLS, pilot_rms, n, pixel_rms(light),
+                                                                 ACCURACY_SHARE * settings.accuracy)
+        if n2 is not None:  # the pilot's N^-1.5 was optimistic: again at the measured rate
+            why += f"; its estimate {pixel_rms(light):.3g} at {n} missed, so {n2} at the rate measured from the pilot"
+            n, light = n2, (yield from _light_at(run, pts, nrm, n2, workers, runner, "luminaire light"))
         at[outside] = light.e
         rms, mx = relative_rms(light)
+        if settings.accuracy is not None and rms > settings.accuracy:
+            warn = (f"luminaire {run.spec.name}: the accuracy {settings.accuracy:g} is not met on the light it "
+                    f"sends to the result points: estimated relative RMS {rms:.3g} at {n} cells across a cap "
+                    f"(cells' part {pixel_rms(light):.3g}; the rest the forward balance's replicates)",)
         rays = light.rays
         est = ErrorEstimate(rms, mx, f"{run.spec.name}: cells' error from the caps' checkerboard halves and the "
                             f"replicates' B, relative RMS over the points it lights ({n} cells across a cap)").as_dict()
     else:
         est = ErrorEstimate(0.0, 0.0, f"{run.spec.name}: lights no result point outside it").as_dict()
     own = _own_light(run, s)
-    return LuminaireLight(at, own, est, n, why, rays)
+    return LuminaireLight(at, own, est, n, why, rays, warn)
 
 
 def _own_light(run: LuminaireRun, s) -> dict:
@@ -409,6 +420,7 @@ def _decision(r: LuminaireRun, li: LuminaireLight, s) -> dict:
         "light_output_ratio": float(fb.lor.mean()), "bare_flux_out": float(fb.bare_escaped.mean()),
         "absorbed_in_luminaire": {n: float(a) for n, a in zip(parts, fb.absorbed)},
         "cells": li.decision, "rays": li.rays, "error_estimate": li.estimate,
+        **({"warnings": list(li.warnings)} if li.warnings else {}),
         "own_receivers": (f"{len(li.own)} patches: the forward balance's arrivals (relative standard error, RMS "
                           f"{_own_rms(li.own):.3g})" if li.own else "none"),
         "room_light": (f"the room's light reaching it is absorbed (its parts are black in the exchange); at most "
