@@ -100,7 +100,6 @@ def _emitter_direct(s, e, settings, workers, runner, done, total):
     side's lines (lamp_side.py, membership.py), which also close its balance. With grid points and
     an accuracy, the patches run at their own, looser accuracy (patch_accuracy); the grid points'
     decisions and estimate are the emitter's, the patches' are under "patches"."""
-    o = s.objs[e]
     keep = np.nonzero(np.concatenate([s.pat.obj != e, np.ones(len(s.all_pts) - s.n_pat, dtype=bool)]))[0]
     done += len(s.all_pts) - len(keep)
     e_all = np.zeros(len(s.all_pts))
