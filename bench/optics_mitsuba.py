@@ -584,7 +584,7 @@ def compare(args):
         iref = np.array(ref["intensity_cd"])
         se = np.array(ref["intensity_se"])
         kw = dict(resolution=args.resolution, lamp_rays_n=args.lamp_rays, unit_rays_n=args.unit_rays,
-                  replicates=args.replicates, tolerance=args.tolerance)
+                  replicates=args.replicates, tolerance=args.tolerance, workers=args.workers)
         res, wall, cpu = _hemilux(name, **kw)
         imax = float(iref.max())
         rms = float(np.sqrt(((res.intensity - iref) ** 2).mean()) / imax)
@@ -623,7 +623,7 @@ def compare(args):
               f"hemilux {wall:.0f} s wall, {cpu:.0f} s CPU; Mitsuba at that error ({n_eq} rays per direction, "
               f"SE RMS {mi_rms:.3%}, {mi_vs_ref:.3%} from the reference) {mi_wall:.0f} s wall, {mi_cpu:.0f} s CPU")
     if args.out:
-        (HERE / "data" / args.out).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
+        (HERE / "data" / Path(args.out).name).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
                                                           "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                                                           "rows": rows}, indent=1))
 
@@ -644,7 +644,7 @@ def convergence(args):
         row["rms_vs_finest"] = float(np.sqrt(((np.array(row["table"]) - fine) ** 2).mean()) / fine.max())
         print(f"{seg}: table RMS difference from {max(out)} facets: {row['rms_vs_finest']:.3%} of I_max")
     if args.out:
-        (HERE / "data" / args.out).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
+        (HERE / "data" / Path(args.out).name).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
                                                           "rows": out}, indent=1))
 
 
@@ -692,7 +692,7 @@ def raycast_speed(args):
               f"same nearest hit {agree:.4%}")
     print(f"tree of {len(corners)} triangles built in {build:.2f} CPU s; load average {os.getloadavg()[0]:.1f}")
     if args.out:
-        (HERE / "data" / args.out).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
+        (HERE / "data" / Path(args.out).name).write_text(json.dumps({"command": "python bench/optics_mitsuba.py " + " ".join(sys.argv[1:]),
                                                           "load_average": os.getloadavg()[0], **out}, indent=1))
 
 
@@ -721,6 +721,7 @@ def main(argv=None):
         p.add_argument("--tolerance", type=float, default=None, help="compare: let hemilux choose by a tolerance")
         p.add_argument("--mitsuba-rays", type=int, default=32768, help="compare: at most this many per direction")
         p.add_argument("--out", default=None, help="a json name under bench/data (optics_*.json)")
+        p.add_argument("--workers", type=int, default=2, help="hemilux's processes (the commands' default here)")
     p = sub.add_parser("raycast")
     p.add_argument("--rays", type=int, default=200_000)
     p.add_argument("--out", default=None)
