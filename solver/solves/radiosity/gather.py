@@ -32,7 +32,8 @@ from .direct import direct_job, direct_jobs
 BRIGHT_MAX_PIXELS = 64
 # the receivers' patches' gather from a coarser level: half the exchange's 64, in the patches' looser share of
 # the budget (direct.PATCH_ACCURACY_FACTOR x the accuracy). On blend_scenes/room it differs from 64 by 0.58 %
-# RMS of E over the 9,444 patches (5.5 % max, at the table's edges) at half the time; 16 would differ by 1.0 %
+# RMS of E over the 9,444 patches (5.5 % max, at the table's edges) at half the time; 16 would differ by 1.0 %.
+# With it the patches are 0.96 % RMS from the fine exchange's (docs/radiosity.md, step 6)
 LEVEL_GATHER_RESOLUTION = 32
 BRIGHT_PART = 0.1  # an object's bright patches: radiosity >= this x its brightest (the rest err like any)
 BRIGHT_MIN_SHARE = 0.1  # ... gathered by focused views when their RMS share of E >= this x the accuracy
