@@ -28,12 +28,12 @@ result.decisions (results.py):
 5. exchange.py, exchange_stage -> Exchange: form-factor rows of the shooting patches (item buffers,
    or exact analytic factors when nothing can block; stand-ins for absorbing lamps far from a row,
    standin.py) and Jacobi shooting, exactly energy-conserving; an emitter that reflects shoots
-   through the lamp side's lines (lamp_rows.py). With levels.LEVEL switched on (off by default),
-   it runs on coarser patches first, as far as the accuracy's share allows (levels.py). Progress
-   "form factors", "iteration N".
+   through the lamp side's lines (lamp_rows.py). With an accuracy and grid points it runs on
+   coarser patches first, as far as the accuracy's share allows (levels.py: the search, declined
+   when it would cost more than it saves). Progress "form factors", "iteration N".
 6. gather.py, gather_stage -> Gather: E_indirect at receiver patches and grid points by a final
-   gather sum_j B_j F(x -> j); small bright patches by focused views. Progress "final gather",
-   "bright gather".
+   gather sum_j B_j F(x -> j) (the receivers' patches from the coarser level when one ran); small
+   bright patches by focused views. Progress "final gather", "bright gather".
 7. balance.py, balance_stage -> Balance: emitted = sum of absorbed per object + escaped + residual
    + balance_error (rounding: the first bounce carries the lamp side's flux); light_output_ratio = escaped / bare-lamp
    flux; escaped_over_emitted.
