@@ -54,6 +54,7 @@ from ..core.constants import (DEFAULT_C_STEP_DEG, DEFAULT_GAMMA_STEP_DEG, DEFAUL
                               TABLE_LADDER)
 from ..core.errors import SolverError
 from ..core.mesh import Mesh, bounding_sphere, triangle_geometry
+from ..core.pool import Runner
 from ..core.steps import drive, relay
 from ..formfactors.context import build_context
 from ..formfactors.ortho import visible_radiance_area
@@ -540,20 +541,15 @@ def _cost(tab, el, p_local, n, n_missing, method, resolution, ref: Reference, wo
 def _render_missing(tab: _TableJob, missing, cache_dir, attached, dec, runner=None):
     """Render the missing table directions (yields (done, total) per BATCH, or per job on a runner's
     processes), save the table."""
-    if runner is not None and runner.workers > 1 and len(missing) > BATCH:
-        # the serial path's batches as jobs: a view's pixel offsets depend on its place in its batch,
-        # so the same batches give the same numbers on any number of processes
-        parts = [missing[s:s + BATCH] for s in range(0, len(missing), BATCH)]
-        done = 0
-        for i, area in runner.run(_render_job, [(tab.ctx, q, tab.nc, tab.ng, tab.resolution) for q in parts]):
-            tab.flat[parts[i]] = area
-            done += len(parts[i])
-            yield done, len(missing)
-    else:
-        for s in range(0, len(missing), BATCH):  # noqa: B007
-            part = missing[s:s + BATCH]
-            tab.flat[part] = _render(tab.ctx, part, tab.nc, tab.ng, tab.resolution)
-            yield min(s + BATCH, len(missing)), len(missing)
+    # the serial path's batches as the jobs: a view's pixel offsets depend on its place in its batch,
+    # so the same batches give the same numbers on any number of processes (Runner(1): in this one)
+    parts = [missing[s:s + BATCH] for s in range(0, len(missing), BATCH)]
+    done = 0
+    for i, area in (runner or Runner(1)).run(_render_job, [(tab.ctx, q, tab.nc, tab.ng, tab.resolution)
+                                                           for q in parts]):
+        tab.flat[parts[i]] = area
+        done += len(parts[i])
+        yield done, len(missing)
     _save(tab.key, tab.table, cache_dir)
     dec["far_field_table"] = (f"C {C_STEP:g} / gamma {GAMMA_STEP:g} degrees, resolution {tab.resolution}, "
                               f"{int(np.isfinite(tab.flat).sum())} of {tab.flat.size} directions rendered "
