@@ -91,9 +91,8 @@ class Exchange:
     converged: bool
     rows: StoredRows | None  # None: no exchange (no indirect light)
     decisions: dict | None  # decisions["exchange"]; None: no exchange
-    receivers_from_shot: bool = False  # a coarser level ran: the receivers gather from it (level_gather)
-    alternative: Shot | None = None  # the next coarser level's shot (the indirect error estimate)
-    level_gather: LevelGather | None = None  # the chosen coarser level's patches and radiosity
+    level_gather: LevelGather | None = None  # a coarser level ran: its patches and radiosity, which the
+    # receivers' patches gather from (gather.py)
 
 
 class LevelGather(NamedTuple):
@@ -138,13 +137,13 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
     fine_targets = targets_context(m.pat.corners)
     level_gather = None
     if factors:
-        shot, alt, run, dec_levels, level_gather = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res,
-                                                                        factors, settings, workers, runner)
+        shot, run, dec_levels, level_gather = yield from _by_levels(s, d, m, lamp, standins, analytic, ex_res,
+                                                                   factors, settings, workers, runner)
         dec["levels"] = dict(dec_levels, plan=why)
     else:
         dec["levels"] = {"plan": why}
         run = yield from _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner)
-        shot, alt = run.shot, None
+        shot = run.shot
     dec.update(run.decisions)
     fine = run.factor == 1
     residual = float(shot.unshot.sum())
@@ -152,7 +151,7 @@ def exchange_stage(s, d, m, lamp, settings, workers, runner):
                       bounds=run.plan.bounds if fine else np.zeros(1, int), targets=fine_targets,
                       cull=s.closed_obj[m.pat.obj], n_obj=n_obj, resolution=ex_res, analytic=analytic)
     return Exchange(shot, residual, residual < settings.tolerance * s.total_emitted, rows, dec,
-                    receivers_from_shot=not fine, alternative=alt, level_gather=level_gather)
+                    level_gather=level_gather)
 
 
 class Run(NamedTuple):
@@ -190,16 +189,16 @@ def _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner, f
 
 
 def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, workers, runner):
-    """The exchange on levels from coarse to fine (levels.py) until two successive ones differ by
-    at most the exchange's share of the accuracy where E is reported: the grid points' E_indirect
-    gathered from each level's radiosity (RMS of the change relative to E; without grids, the
-    receivers' patches' received flux over area, area-weighted). The difference estimates the
-    coarser one's error and bounds the finer's (Richardson 1911); the finer is kept. Returns (shot
-    at the reported patches, the coarser one's (for the error estimate), the last Run, decisions)."""
+    """The exchange on levels from coarse to fine (levels.py) until the finer of two successive ones
+    has a Richardson estimate (levels.richardson, Richardson 1911) within the exchange's share of the
+    accuracy where E is reported: the grid points' E_indirect gathered from each level's radiosity
+    (RMS of the change relative to E; without grids, as only a forced LEVEL runs, the receivers'
+    patches' received flux over area, area-weighted); the finer is kept. Returns (shot at the
+    reported patches, the last Run, decisions, its LevelGather or None at the reported patches)."""
     budget = EXCHANGE_SHARE * settings.accuracy
     report = _reported(s)
     probe = _probe(s, d, m, report, ex_res, analytic, workers)
-    prev, prev_e, prev_h, steps, run, shot, lm = None, None, None, [], None, None, m
+    prev_e, prev_h, steps, run, shot, lm = None, None, [], None, None, m
     for f in factors:
         lv = coarse_level(s, f) if f > 1 else None
         h = lv.effective_size_m if lv else effective_size(s, 1)
@@ -218,7 +217,7 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
         steps.append(step)
         if prev_e is not None and step["estimate"] <= budget:
             break
-        prev, prev_e, prev_h = shot, e_ind, h
+        prev_e, prev_h = e_ind, h
     dec = {"budget": budget, "measured_at": probe.where, "rule": (
         f"levels of {factors} x the objects' patch size, coarse to fine, until the finer of two successive "
         f"ones has an estimated error of at most the exchange's share {EXCHANGE_SHARE:g} x accuracy: their "
@@ -226,7 +225,7 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
         f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911); the finer is kept"),
         "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
         "estimate_max": steps[-1].get("estimate_max")}
-    return shot, prev, run, dec, (level_gather(s, lm, run.shot, standins) if run.factor > 1 else None)
+    return shot, run, dec, (level_gather(s, lm, run.shot, standins) if run.factor > 1 else None)
 
 
 def level_gather(s, lm, shot: Shot, standins) -> LevelGather:

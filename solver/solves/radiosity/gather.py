@@ -80,10 +80,11 @@ def gather_stage(s, d, m, x, settings, workers, runner):
     e_ind_pat = np.zeros(m.n_ex)
     e_ind_grid, dec = [], {}
     if s.indirect and bvals.any() and x.rows is not None:
-        at = recv_idx[:0] if x.receivers_from_shot else recv_idx  # a coarser level: the receivers gather from it
+        level = x.level_gather is not None  # a coarser level ran: the receivers gather from it
+        at = recv_idx[:0] if level else recv_idx
         e_ind, dec = yield from _final_gather(s, m, d.e_dir, x.rows, bvals, at, settings, workers, runner)
         e_ind_pat[at] = e_ind[:len(at)]
-        if x.receivers_from_shot:
+        if level:
             e_ind_pat[recv_idx] = yield from _level_gather(m, x, recv_idx, workers, runner)
         k = len(at)
         for g in s.grids:
@@ -104,8 +105,8 @@ def _level_gather(m, x, recv_idx, workers, runner):
     jobs = [GatherJob(pts[b[i]:b[i + 1]], nrm[b[i]:b[i + 1]], lg.targets, lg.cull, lg.obj, rows.n_obj,
                       res, rows.analytic, lg.b) for i in range(len(b) - 1)]
     out, done = np.zeros(len(pts)), 0
-    for i, res in runner.run(gather_job, jobs):
-        out[b[i]:b[i + 1]] = res
+    for i, e in runner.run(gather_job, jobs):
+        out[b[i]:b[i + 1]] = e
         done += int(b[i + 1] - b[i])
         yield "final gather", done, len(pts)
     return out

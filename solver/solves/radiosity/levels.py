@@ -73,7 +73,7 @@ def richardson(diff: float, h_coarse: float, h_fine: float) -> float:
 
 def coarse_level(s, factor: int) -> Level:
     """The Level of `factor` (module docstring) for the patches stage's Setup s."""
-    parts, cluster, sizes, start_f, start_c = [], [], [], 0, 0
+    parts, cluster, sizes, start_f, start_c, area_c, n_c = [], [], [], 0, 0, 0.0, 0
     for k, o in enumerate(s.objs):
         if not s.include[k]:
             continue
@@ -87,6 +87,7 @@ def coarse_level(s, factor: int) -> Level:
             c = make_patches(o.mesh, h)
             own = _locate(o.mesh, s.pat.centroids[start_f:start_f + n_fine], _fine_parents(o), c, h)
             size = np.full(len(c), h)
+            area_c, n_c = area_c + float(c.areas.sum()), n_c + len(c)  # effective_size's, from these patches
         parts.append((c.centroids, c.normals, c.areas, c.corners, np.full(len(c), k), np.full(len(c), s.rho_eff[k])))
         cluster.append(own + start_c)
         sizes.append(size)
@@ -94,7 +95,7 @@ def coarse_level(s, factor: int) -> Level:
         start_c += len(c)
     pat = ExchangePatches(*(np.concatenate([q[i] for q in parts]) for i in range(6)))
     return Level(factor=factor, pat=pat, cluster=np.concatenate(cluster), size_m=np.concatenate(sizes),
-                 effective_size_m=effective_size(s, factor))
+                 effective_size_m=float(np.sqrt(area_c / n_c)) if n_c else 0.0)
 
 
 def level_factors(s, m, settings, forced=None) -> tuple:
@@ -110,9 +111,9 @@ def level_factors(s, m, settings, forced=None) -> tuple:
                                             for k, o in enumerate(s.objs)):
         return [], "not used: no accuracy asked, or no object with a patch size to coarsen"
     if not s.grids:
-        return [], ("not used: no grid points. The receivers' patches are what is reported, and their E from a "
-                    "coarser level (its reconstruction) differs from the final gather's by the hemicube's pixel "
-                    "aliasing per patch, so the levels are compared and reported only at grid points")
+        return [], ("not used: no grid points. The levels are compared, and their error estimated, at the grid "
+                    "points; without them the receivers' patches are what is reported at the accuracy, and a "
+                    "comparison of the levels at every patch is not built")
     ok = [f for f in FACTORS if _shooters(s, f) >= LEVEL_MIN_SHOOTERS]
     if not ok:
         return [], f"not used: every coarser level has fewer than {LEVEL_MIN_SHOOTERS} shooting patches"
