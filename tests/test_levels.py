@@ -1,5 +1,6 @@
 """The exchange on coarser levels (solver/solves/radiosity/levels.py), on by default (levels.LEVEL
-= None: the search) where a scene has grid points: its reconstruction against an exact linear field, its conservation
+= None: the search at the grid points, or without them the pilot at a sample of the receivers'
+patches): its reconstruction against an exact linear field, its conservation
 against the closed enclosure's closed form, and its difference from the fine exchange against the
 estimate it reports.
 
@@ -71,8 +72,7 @@ def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch)
     (test_radiosity's test_accuracy_picks_the_resolution_and_its_estimate_is_honest): against the
     fine exchange (LEVEL 1) the chosen level's grid E errs by at most its estimate (the Richardson
     estimate of decisions.exchange.levels) and by at least a third of it; its max by at most
-    estimate_max; the scene's estimate covers the indirect part. Without grid points the search is
-    declined (the receivers' patches are reported)."""
+    estimate_max; the scene's estimate covers the indirect part."""
     sc = _cube(0.8, 0.5)
     xs = np.linspace(0.8, 3.2, 5)
     gp = np.array([[x, y, 1.0] for y in xs for x in xs])
@@ -94,9 +94,59 @@ def test_the_search_estimates_the_difference_from_the_fine_exchange(monkeypatch)
     est = r.error_estimate
     assert est["indirect_estimate"] == lv["estimate"] and "E_indirect" in est["covers"]
     assert est["rms"] >= lv["estimate"]
+
+
+@pytest.mark.slow
+def test_without_grid_points_the_pilot_keeps_a_level_within_its_estimate(monkeypatch):
+    """test_radiosity's room (panel lamp, table) at 0.2 m patches without its grid, accuracy 0.05: the
+    receivers' patches are reported, and the pilot (levels._pilot: the two coarsest levels, 6 and 3,
+    compared at 256 sampled patches as they would gather from each) keeps level 3 when its Richardson
+    estimate is within the exchange's share (0.6 x 0.05). Against the fine exchange at the same
+    accuracy (LEVEL 1: the same direct light, so E differs by E_indirect only), the RMS over all
+    5,136 patches is at most the estimate and at least a third of it (the honesty rule of
+    test_the_search_estimates_the_difference_from_the_fine_exchange). Measured: estimate 2.5 %,
+    true 1.8 %. The max is not asserted: the sample's largest difference (15 %) is below the
+    patches' (21 % at a corner; 99th percentile 6.4 %), as README's Limits says."""
+    from test_radiosity import room_scene
+    sc = room_scene(patch=0.2)
     sc.grids.clear()
-    plain = solve_scene(sc, SolveSettings(accuracy=0.02))
-    assert plain.decisions["exchange"]["levels"]["plan"].startswith("not used: no grid points")
+    monkeypatch.setattr(levels, "LEVEL", 1)
+    fine = solve_scene(sc, SolveSettings(accuracy=0.05), workers=2)
+    monkeypatch.setattr(levels, "LEVEL", None)
+    r = solve_scene(sc, SolveSettings(accuracy=0.05), workers=2)
+    lv = r.decisions["exchange"]["levels"]
+    assert lv["plan"].startswith("the pilot") and lv["chosen_factor"] > 1, lv
+    assert lv["measured_at"].startswith("256 of the receivers'"), lv["measured_at"]
+    e = np.concatenate([s.e for s in r.receivers])
+    rel = e / np.concatenate([s.e for s in fine.receivers]) - 1.0
+    true = float(np.sqrt(np.mean(rel ** 2)))
+    print(f"pilot {[st['factor'] for st in lv['steps']]}: chosen {lv['chosen_factor']}, estimate "
+          f"{100 * lv['estimate']:.3f} %, true {100 * true:.3f} % (max {100 * float(np.abs(rel).max()):.2f} %)")
+    assert true <= lv["estimate"] <= 3.0 * true
+    est = r.error_estimate
+    assert est["indirect_estimate"] == lv["estimate"] and "E_indirect" in est["covers"]
+
+
+def test_without_grid_points_a_strict_accuracy_runs_the_reported_patches(monkeypatch):
+    """The cube at 0.5 m patches without grid points, accuracy 0.005 (the pilot allowed at this size:
+    LEVEL_MIN_SHOOTERS 100, PILOT_COST 0.5): the pilot's levels 4 and 2 do not meet the budget, so
+    the reported patches run, bit-identical to the exchange without levels (LEVEL 1: a Run does not
+    depend on the levels before it), and the pilot's estimate, scaled to their patch size, is the
+    scene's estimate of the indirect part."""
+    sc = _cube(0.8, 0.5)
+    monkeypatch.setattr(levels, "LEVEL_MIN_SHOOTERS", 100)
+    monkeypatch.setattr(levels, "PILOT_COST", 0.5)
+    monkeypatch.setattr(levels, "LEVEL", 1)
+    fine = solve_scene(sc, SolveSettings(accuracy=0.005))
+    assert fine.error_estimate["indirect_estimate"] is None
+    monkeypatch.setattr(levels, "LEVEL", None)
+    r = solve_scene(sc, SolveSettings(accuracy=0.005))
+    lv = r.decisions["exchange"]["levels"]
+    assert [st["factor"] for st in lv["steps"]] == [4, 2, 1] and lv["chosen_factor"] == 1, lv
+    np.testing.assert_array_equal(r.receivers[0].e, fine.receivers[0].e)
+    h2, h1 = lv["steps"][1]["effective_patch_m"], lv["steps"][2]["effective_patch_m"]
+    assert lv["estimate"] == pytest.approx(lv["steps"][1]["estimate"] * h1 / h2, rel=1e-12)
+    assert r.error_estimate["indirect_estimate"] == lv["estimate"] > 0
 
 
 @pytest.mark.slow

@@ -25,8 +25,9 @@ from ...core.pool import split_blocks
 from ...formfactors.itembuffer import chunk_size, object_rows, targets_context
 from .lamp_rows import lamp_shooter, shoot_lamp
 from . import levels
-from .gather import GatherJob, gather_job
-from .levels import EXCHANGE_SHARE, ORDER, coarse_level, effective_size, level_factors, level_members, \
+from .direct import patch_accuracy
+from .gather import GatherJob, gather_job, level_gather_jobs
+from .levels import EXCHANGE_SHARE, ORDER, PROBE_PATCHES, coarse_level, effective_size, level_factors, level_members, \
     reconstruct, richardson
 from .standin import coarse_rows, row_targets, stand_in_decisions, stand_ins
 
@@ -194,43 +195,54 @@ def _run(s, d, m, lamp, standins, analytic, ex_res, settings, workers, runner, f
 def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, workers, runner):
     """The exchange on levels from coarse to fine (levels.py) until the finer of two successive ones
     has a Richardson estimate (levels.richardson, Richardson 1911) within the exchange's share of the
-    accuracy where E is reported: the grid points' E_indirect gathered from each level's radiosity
-    (RMS of the change relative to E; without grids, as only a forced LEVEL runs, the receivers'
-    patches' received flux over area, area-weighted); the finer is kept. Returns (shot at the
-    reported patches, the last Run, decisions, its LevelGather or None at the reported patches, the
-    last probe's E_indirect at the grid points or None)."""
+    accuracy where E is reported (RMS of the change in E_indirect relative to E): at the grid points,
+    gathered from each level's radiosity reconstructed on the reported patches; without grid points,
+    at a sample of the receivers' patches gathered as they would be from that level (_PatchProbe), the
+    pilot's two levels only, its estimate extrapolated when the reported patches run (levels._pilot).
+    The finer is kept. Returns (shot at the reported patches, the last Run, decisions, its LevelGather
+    or None at the reported patches, the last probe's E_indirect at the grid points or None)."""
     budget = EXCHANGE_SHARE * settings.accuracy
-    report = _reported(s)
-    probe = _probe(s, d, m, report, ex_res, analytic, workers)
-    prev_e, prev_h, steps, run, shot, lm = None, None, [], None, None, m
+    probe = _probe(s, d, m, _reported(s), ex_res, analytic, workers, settings) if len(factors) > 1 or s.grids \
+        else None
+    prev_e, prev_h, steps, run, shot, lg, e_ind = None, None, [], None, None, None, None
     for f in factors:
         lv = coarse_level(s, f) if f > 1 else None
         h = lv.effective_size_m if lv else effective_size(s, 1)
         lm, direct = level_members(s, d, m, lv) if lv else (m, None)
         run = yield from _run(s, d, lm, lamp, standins, analytic, ex_res, settings, workers, runner, f, direct)
         shot = to_fine(s, m, lv, run.shot) if lv else run.shot
-        e_ind = yield from probe.indirect(shot, runner)
+        lg = level_gather(s, lm, run.shot, standins) if lv else None
         step = {"factor": f, "effective_patch_m": h, "shooting_patches": int(len(lm.shooters)),
                 "patches": int(lm.n_ex)}
+        steps.append(step)
+        if probe is None:
+            break
+        if lv is None and not probe.grid:  # the pilot ended above the budget: its estimate, extrapolated
+            if prev_e is not None and "estimate" in steps[-2]:
+                scale = (h / prev_h) ** ORDER
+                step.update(estimate=steps[-2]["estimate"] * scale, estimate_max=steps[-2]["estimate_max"] * scale,
+                            estimate_from=f"the pilot's last estimate x (h / h_prev)^{ORDER:g}")
+            break
+        e_ind = yield from probe.indirect(shot, lg, runner)
         if prev_e is not None:
             rel = (e_ind - prev_e) / np.maximum(probe.e_dir + e_ind, 1e-300)
             step["difference_rms"] = float(np.sqrt((probe.weights * rel ** 2).sum() / probe.weights.sum()))
             step["difference_max"] = float(np.abs(rel).max())
             step["estimate"] = richardson(step["difference_rms"], prev_h, h)
             step["estimate_max"] = richardson(step["difference_max"], prev_h, h)
-        steps.append(step)
-        if prev_e is not None and step["estimate"] <= budget:
-            break
+            if step["estimate"] <= budget:
+                break
         prev_e, prev_h = e_ind, h
-    dec = {"budget": budget, "measured_at": probe.where, "rule": (
+    dec = {"budget": budget, "measured_at": probe.where if probe else None, "rule": (
         f"levels of {factors} x the objects' patch size, coarse to fine, until the finer of two successive "
         f"ones has an estimated error of at most the exchange's share {EXCHANGE_SHARE:g} x accuracy: their "
-        f"difference (RMS over {probe.where} of the change in E_indirect relative to E) x h2^p / (h1^p - "
-        f"h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911); the finer is kept"),
+        f"difference (RMS over {probe.where if probe else 'the points'} of the change in E_indirect relative "
+        f"to E) x h2^p / (h1^p - h2^p), p = {ORDER:g}, h the levels' effective patch sizes (Richardson 1911); "
+        "the finer is kept" + ("" if probe is None or probe.grid else
+                               "; otherwise the reported patches, the estimate scaled by (h / h_prev)^p")),
         "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
         "estimate_max": steps[-1].get("estimate_max")}
-    lg = level_gather(s, lm, run.shot, standins) if run.factor > 1 else None
-    return shot, run, dec, lg, (e_ind if probe.jobs else None)
+    return shot, run, dec, lg, (e_ind if probe is not None and probe.grid else None)
 
 
 def level_gather(s, lm, shot: Shot, standins) -> LevelGather:
@@ -249,21 +261,18 @@ def level_gather(s, lm, shot: Shot, standins) -> LevelGather:
 
 @dataclass(frozen=True)
 class _Probe:
-    """Where _by_levels compares the levels: the grid points (gathered, gather.gather_job) or the
-    receivers' patches (the shot's received flux over area)."""
+    """Where _by_levels compares the levels with grid points: each level's radiosity on the reported
+    patches (the shot reconstructed, to_fine) gathered at the grid points (gather.gather_job)."""
     where: str
     e_dir: np.ndarray
     weights: np.ndarray
-    jobs: list  # GatherJob per block without b (the grid points), [] for the patches
+    jobs: list  # GatherJob per block without b
     bounds: np.ndarray
-    report: np.ndarray
     m: object
+    grid: bool = True
 
-    def indirect(self, shot, runner):
-        pat = self.m.pat
-        if not self.jobs:
-            return shot.received[self.report] / pat.areas[self.report]
-        b = pat.rho * (self.m.phi_d + shot.received) / pat.areas
+    def indirect(self, shot, lg, runner):
+        b = self.m.pat.rho * (self.m.phi_d + shot.received) / self.m.pat.areas
         out = np.zeros(self.bounds[-1])
         for i, res in runner.run(gather_job, [j._replace(b=b) for j in self.jobs]):
             out[self.bounds[i]:self.bounds[i + 1]] = res
@@ -271,16 +280,45 @@ class _Probe:
         return out
 
 
-def _probe(s, d, m, report, ex_res, analytic, workers) -> _Probe:
+@dataclass(frozen=True)
+class _PatchProbe:
+    """... without grid points: a seeded sample of the receivers' patches (levels.PROBE_PATCHES), each
+    level's E_indirect there gathered from its LevelGather as the patches would be (gather.level_gather_jobs)."""
+    where: str
+    e_dir: np.ndarray
+    weights: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    accuracy: float
+    n_obj: int
+    analytic: bool
+    workers: int
+    grid: bool = False
+
+    def indirect(self, shot, lg, runner):
+        jobs, where, _ = level_gather_jobs(lg, self.points, self.normals, self.e_dir, self.accuracy, self.n_obj,
+                                           self.analytic, self.workers)
+        out = np.zeros(len(self.points))
+        for i, e in runner.run(gather_job, jobs):
+            out[where[i]] = e
+        yield "final gather", len(out), len(out)
+        return out
+
+
+def _probe(s, d, m, report, ex_res, analytic, workers, settings):
     if not s.grids:
-        return _Probe("the receivers' patches", d.e_dir[report], m.pat.areas[report], [], np.zeros(1, int), report, m)
+        pick = report if len(report) <= PROBE_PATCHES else \
+            report[np.sort(np.random.default_rng(0).choice(len(report), PROBE_PATCHES, replace=False))]
+        acc = patch_accuracy(s, settings) or settings.accuracy
+        return _PatchProbe(f"{len(pick)} of the receivers' {len(report)} patches (a seeded sample)", d.e_dir[pick],
+                           np.ones(len(pick)), m.p_off[pick], m.pat.normals[pick], acc, len(s.objs), analytic, workers)
     gp = np.concatenate(s.grid_pts)
     gn = np.concatenate([g.normals for g in s.grids])
     tg = targets_context(m.pat.corners)
     b = split_blocks(len(gp), workers)
     jobs = [GatherJob(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], tg, s.closed_obj[m.pat.obj], m.pat.obj, len(s.objs),
                       ex_res, analytic, None) for i in range(len(b) - 1)]
-    return _Probe("the grid points", d.e_dir[s.n_pat:], np.ones(len(gp)), jobs, np.asarray(b), report, m)
+    return _Probe("the grid points", d.e_dir[s.n_pat:], np.ones(len(gp)), jobs, np.asarray(b), m)
 
 
 def to_fine(s, m, lv, shot: Shot) -> Shot:

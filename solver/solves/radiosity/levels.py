@@ -39,6 +39,8 @@ MIN_SIZE_STEP = 1.7  # successive levels differ at least this much in effective 
 # then mostly the coarser level's error, not the per-level noise (the hemicube's pixel aliasing, about 0.1-0.2 %
 # at the room's grid points whatever the level), and p = 1's factor h2 / (h1 - h2) is at most 1.43
 SEARCH_COST = 0.5  # the search runs when its coarse levels' rows are at most this x the reported patches' rows
+PILOT_COST = 0.2  # without grid points: the pilot's two levels' rows at most this x the reported patches' rows
+PROBE_PATCHES = 256  # without grid points: the levels are compared at this many receivers' patches (a seeded sample)
 NEIGHBOURS_REACH = 2.5  # neighbours of a cluster: centroids within this x its patch size, same plane
 CHUNK = 256  # clusters fitted at once (against every cluster of their plane)
 
@@ -101,19 +103,15 @@ def coarse_level(s, factor: int) -> Level:
 def level_factors(s, m, settings, forced=None) -> tuple:
     """(the factors the exchange runs, coarse to fine, 1 last: the reported patches; why), or ([], why)
     for the reported patches alone: without an accuracy, when no object has a patch size to coarsen,
-    without grid points,
     when even the first factor leaves fewer than LEVEL_MIN_SHOOTERS shooting patches, or when the
     levels' rows would outnumber the reported patches' (the search would cost more than it can save:
-    a scene whose shooting patches are mostly lamps' and occluders' own triangles). forced: LEVEL."""
+    a scene whose shooting patches are mostly lamps' and occluders' own triangles). Without grid points,
+    the pilot (_pilot). forced: LEVEL."""
     if forced is not None:
         return ([], "off (levels.LEVEL = 1)") if forced == 1 else ([forced], f"forced: factor {forced}")
     if settings.accuracy is None or not any(s.include[k] and o.patch_size_m is not None and o.role != "emitter"
                                             for k, o in enumerate(s.objs)):
         return [], "not used: no accuracy asked, or no object with a patch size to coarsen"
-    if not s.grids:
-        return [], ("not used: no grid points. The levels are compared, and their error estimated, at the grid "
-                    "points; without them the receivers' patches are what is reported at the accuracy, and a "
-                    "comparison of the levels at every patch is not built")
     ok = [f for f in FACTORS if _shooters(s, f) >= LEVEL_MIN_SHOOTERS]
     if not ok:
         return [], f"not used: every coarser level has fewer than {LEVEL_MIN_SHOOTERS} shooting patches"
@@ -127,11 +125,29 @@ def level_factors(s, m, settings, forced=None) -> tuple:
         out.pop()
     if not out:
         return [], "not used: no coarser level is a step in patch size"
+    if not s.grids:
+        return _pilot(s, out)
     coarse, fine = sum(_shooters(s, f) for f in out), _shooters(s, 1)
     if coarse > SEARCH_COST * fine:
         return [], (f"not used (cost): the levels {out} have {coarse} shooting rows in all, more than "
                     f"{SEARCH_COST:g} x the reported patches' {fine}; the search could cost more than it saves")
     return out + [1], f"the search: levels {out} ({coarse} rows in all) before the reported patches ({fine})"
+
+
+def _pilot(s, out) -> tuple:
+    """level_factors without grid points: the receivers' patches are reported, so the levels are compared at
+    a sample of them (exchange.py) and only the two coarsest run before the reported patches (a pilot, at
+    most PILOT_COST x their rows): their Richardson estimate either keeps the finer of the two or, when it
+    does not meet the budget, is extrapolated to the reported patches (a level between would cost as
+    much as it saves: its patches' gather grows with its triangles)."""
+    if len(out) < 2:
+        return [], "not used: without grid points the pilot needs two coarser levels, a step in patch size apart"
+    coarse, fine = sum(_shooters(s, f) for f in out[:2]), _shooters(s, 1)
+    if coarse > PILOT_COST * fine:
+        return [], (f"not used (cost): the pilot's levels {out[:2]} have {coarse} shooting rows, more than "
+                    f"{PILOT_COST:g} x the reported patches' {fine}")
+    return out[:2] + [1], (f"the pilot (no grid points): levels {out[:2]} ({coarse} rows in all), compared at "
+                           f"up to {PROBE_PATCHES} of the receivers' patches, before the reported patches ({fine})")
 
 
 def _shooters(s, factor) -> int:
