@@ -175,9 +175,10 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
                 "direct stage not estimated for " + ", ".join(k for k, v in per_emitter.items()
                                                              if v.get("rms") is None)),
         "covers": ("E_direct (the lamps' light with their self-shadowing and the occluders)"
-                   + ("; E_indirect's patch size in the exchange (two levels' Richardson estimate)" if covered else "")),
-        "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather at the grid points "
-                         "are not estimated" if covered else
+                   + ("; E_indirect's patch size in the exchange (two levels' Richardson estimate; without grid points "
+                      "the pilot's, scaled to the reported patches when they ran)" if covered else "")),
+        "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather are not estimated; "
+                         "without grid points the max is the largest over the pilot's sample of patches" if covered else
                          "E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
                          "resolution and the final gather are not estimated; compare runs at two patch sizes "
                          "or exchange resolutions") + ". The stopping residual is residual_share of the emitted flux"),
