@@ -9,8 +9,8 @@ References and tolerances:
   gradient (both exact for linear data) wherever the clamp to the neighbours' range does not act
   (interior clusters); asserted to 1e-7 relative (the fit's regularisation is 1e-9 of its trace); each cluster's flux is kept to rounding.
 - closed cube of uniform rho, total flux Phi, area S: the area mean of E_indirect is
-  rho Phi / (S (1 - rho)) (CIE 171:2006 5.8); on a level the receivers' E_indirect is the shot's
-  received flux over area, so the mean closes like the fine shooting's: within the unshot residual's
+  rho Phi / (S (1 - rho)) (CIE 171:2006 5.8); on a level the receivers' E_indirect is gathered from the
+  level's radiosity, and the mean closes like the fine shooting's: within the unshot residual's
   bracket (test_radiosity.py's test_closed_cube_area_mean_matches_closed_form).
 """
 from __future__ import annotations

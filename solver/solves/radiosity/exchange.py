@@ -26,7 +26,7 @@ from ...formfactors.itembuffer import chunk_size, object_rows, targets_context
 from .lamp_rows import lamp_shooter, shoot_lamp
 from . import levels
 from .direct import patch_accuracy
-from .gather import GatherJob, gather_job, level_gather_jobs
+from .gather import GatherJob, gather_job, level_gather_at
 from .levels import EXCHANGE_SHARE, ORDER, PROBE_PATCHES, coarse_level, effective_size, level_factors, level_members, \
     reconstruct, richardson
 from .standin import coarse_rows, row_targets, stand_in_decisions, stand_ins
@@ -211,7 +211,7 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
         lm, direct = level_members(s, d, m, lv) if lv else (m, None)
         run = yield from _run(s, d, lm, lamp, standins, analytic, ex_res, settings, workers, runner, f, direct)
         shot = to_fine(s, m, lv, run.shot) if lv else run.shot
-        lg = level_gather(s, lm, run.shot, standins) if lv else None
+        lg = level_gather(s, lm, run.shot, standins) if lv and probe is not None and not probe.grid else None
         step = {"factor": f, "effective_patch_m": h, "shooting_patches": int(len(lm.shooters)),
                 "patches": int(lm.n_ex)}
         steps.append(step)
@@ -242,6 +242,8 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
                                "; otherwise the reported patches, the estimate scaled by (h / h_prev)^p")),
         "steps": steps, "chosen_factor": run.factor, "estimate": steps[-1].get("estimate"),
         "estimate_max": steps[-1].get("estimate_max")}
+    if lg is None and run.factor > 1:
+        lg = level_gather(s, lm, run.shot, standins)
     return shot, run, dec, lg, (e_ind if probe is not None and probe.grid else None)
 
 
@@ -283,7 +285,7 @@ class _Probe:
 @dataclass(frozen=True)
 class _PatchProbe:
     """... without grid points: a seeded sample of the receivers' patches (levels.PROBE_PATCHES), each
-    level's E_indirect there gathered from its LevelGather as the patches would be (gather.level_gather_jobs)."""
+    level's E_indirect there gathered from its LevelGather as the patches would be (gather.level_gather_at)."""
     where: str
     e_dir: np.ndarray
     weights: np.ndarray
@@ -296,12 +298,8 @@ class _PatchProbe:
     grid: bool = False
 
     def indirect(self, shot, lg, runner):
-        jobs, where, _ = level_gather_jobs(lg, self.points, self.normals, self.e_dir, self.accuracy, self.n_obj,
-                                           self.analytic, self.workers)
-        out = np.zeros(len(self.points))
-        for i, e in runner.run(gather_job, jobs):
-            out[where[i]] = e
-        yield "final gather", len(out), len(out)
+        out, _ = yield from level_gather_at(lg, self.points, self.normals, self.e_dir, self.accuracy, self.n_obj,
+                                            self.analytic, self.workers, runner)
         return out
 
 
@@ -310,7 +308,9 @@ def _probe(s, d, m, report, ex_res, analytic, workers, settings):
         pick = report if len(report) <= PROBE_PATCHES else \
             report[np.sort(np.random.default_rng(0).choice(len(report), PROBE_PATCHES, replace=False))]
         acc = patch_accuracy(s, settings) or settings.accuracy
-        return _PatchProbe(f"{len(pick)} of the receivers' {len(report)} patches (a seeded sample)", d.e_dir[pick],
+        where = (f"{len(pick)} of the receivers' {len(report)} patches (a seeded sample)" if len(pick) < len(report)
+                 else f"all {len(pick)} of the receivers' patches")
+        return _PatchProbe(where, d.e_dir[pick],
                            np.ones(len(pick)), m.p_off[pick], m.pat.normals[pick], acc, len(s.objs), analytic, workers)
     gp = np.concatenate(s.grid_pts)
     gn = np.concatenate([g.normals for g in s.grids])

@@ -109,20 +109,14 @@ def _level_gather(m, x, e_dir, recv_idx, accuracy, workers, runner):
     pixel aliasing of its few bright shooters (tens of % per patch on the room's floor). Yields
     progress; returns (E_indirect (len(recv_idx),), decisions)."""
     rows = x.rows
-    jobs, where, dec = level_gather_jobs(x.level_gather, m.p_off[recv_idx], m.pat.normals[recv_idx],
-                                         e_dir[recv_idx], accuracy, rows.n_obj, rows.analytic, workers)
-    out, done = np.zeros(len(recv_idx)), 0
-    for i, e in runner.run(gather_job, jobs):
-        out[where[i]] = e
-        done += len(where[i])
-        yield "final gather", done, len(recv_idx)
-    return out, dec
+    return (yield from level_gather_at(x.level_gather, m.p_off[recv_idx], m.pat.normals[recv_idx], e_dir[recv_idx],
+                                       accuracy, rows.n_obj, rows.analytic, workers, runner))
 
 
-def level_gather_jobs(lg, pts, nrm, e_dir, accuracy, n_obj, analytic, workers):
-    """(GatherJobs, the points of each, decisions) of a gather at points pts (normals nrm, E_direct
-    e_dir) from a level's LevelGather lg, at LEVEL_GATHER_RESOLUTION (half that from an accuracy of
-    LEVEL_GATHER_LOOSE). A lamp that only absorbs is a black occluder here: a point whose bound on
+def level_gather_at(lg, pts, nrm, e_dir, accuracy, n_obj, analytic, workers, runner):
+    """E_indirect at points pts (normals nrm, E_direct e_dir) from a level's LevelGather lg, at
+    LEVEL_GATHER_RESOLUTION (half that from an accuracy of LEVEL_GATHER_LOOSE): the receivers'
+    patches' gather, and the pilot's probe at a sample of them (exchange._PatchProbe). A lamp that only absorbs is a black occluder here: a point whose bound on
     what the lamps can hide (their spheres' factors x the largest radiosity, core/geometry.sphere_factors)
     is within LEVEL_LAMP_SHARE x accuracy of its E_direct gathers without them (lg.bare)."""
     res = LEVEL_GATHER_RESOLUTION // (2 if accuracy >= LEVEL_GATHER_LOOSE else 1)
@@ -138,11 +132,16 @@ def level_gather_jobs(lg, pts, nrm, e_dir, accuracy, n_obj, analytic, workers):
             sel = idx[bl[i]:bl[i + 1]]
             jobs.append(GatherJob(pts[sel], nrm[sel], tg.targets, tg.cull, tg.obj, n_obj, res, analytic, tg.b))
             where.append(sel)
+    out, done = np.zeros(len(pts)), 0
+    for i, e in runner.run(gather_job, jobs):
+        out[where[i]] = e
+        done += len(where[i])
+        yield "final gather", done, len(pts)
     dec = {"patches": int(len(pts)), "without_lamps": int(bare.sum()), "resolution": res,
            "rule": (f"the lamps that only absorb are left out where the bound on what they hide (their spheres' "
                     f"factors x the largest radiosity) is at most {LEVEL_LAMP_SHARE:g} x accuracy {accuracy:g} of "
                     "the patch's E_direct")}
-    return jobs, where, dec
+    return out, dec
 
 
 def _final_gather(s, m, e_dir, rows, bvals, recv_idx, settings, workers, runner, known=None):

@@ -140,6 +140,8 @@ def _pilot(s, out) -> tuple:
     most PILOT_COST x their rows): their Richardson estimate either keeps the finer of the two or, when it
     does not meet the budget, is extrapolated to the reported patches (a level between would cost as
     much as it saves: its patches' gather grows with its triangles)."""
+    if not any(o.role == "receiver" for o in s.objs):
+        return [], "not used: no grid points and no receivers (only fluxes are reported)"
     if len(out) < 2:
         return [], "not used: without grid points the pilot needs two coarser levels, a step in patch size apart"
     coarse, fine = sum(_shooters(s, f) for f in out[:2]), _shooters(s, 1)

@@ -166,6 +166,7 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
                   "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
                   "of E_direct over the points), max = the largest")
     covered = ind is not None and known
+    sampled = covered and "sample" in str(levels.get("measured_at"))
     return {
         "rms": whole.rms if known else None,
         "max": whole.max if known else None,
@@ -177,8 +178,9 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
         "covers": ("E_direct (the lamps' light with their self-shadowing and the occluders)"
                    + ("; E_indirect's patch size in the exchange (two levels' Richardson estimate; without grid points "
                       "the pilot's, scaled to the reported patches when they ran)" if covered else "")),
-        "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather are not estimated; "
-                         "without grid points the max is the largest over the pilot's sample of patches" if covered else
+        "not_covered": (("E_indirect: the exchange hemicube's resolution and the final gather are not estimated"
+                         + ("; its max is the largest over the pilot's sample of patches" if sampled else "")
+                         if covered else
                          "E_indirect: the patch size (piecewise-constant radiosity), the exchange hemicube's "
                          "resolution and the final gather are not estimated; compare runs at two patch sizes "
                          "or exchange resolutions") + ". The stopping residual is residual_share of the emitted flux"),
