@@ -117,6 +117,7 @@ def test_without_grid_points_the_pilot_keeps_a_level_within_its_estimate(monkeyp
     lv = r.decisions["exchange"]["levels"]
     assert lv["plan"].startswith("the pilot") and lv["chosen_factor"] > 1, lv
     assert lv["measured_at"].startswith("256 of the receivers'"), lv["measured_at"]
+    assert lv["max_over_a_sample"] and "pilot's sample" in r.error_estimate["not_covered"]
     e = np.concatenate([s.e for s in r.receivers])
     rel = e / np.concatenate([s.e for s in fine.receivers]) - 1.0
     true = float(np.sqrt(np.mean(rel ** 2)))

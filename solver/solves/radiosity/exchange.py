@@ -226,14 +226,15 @@ def _by_levels(s, d, m, lamp, standins, analytic, ex_res, factors, settings, wor
         e_ind = yield from probe.indirect(shot, lg, runner)
         if prev_e is not None:
             rel = (e_ind - prev_e) / np.maximum(probe.e_dir + e_ind, 1e-300)
-            step["difference_rms"] = float(np.sqrt((probe.weights * rel ** 2).sum() / probe.weights.sum()))
+            step["difference_rms"] = float(np.sqrt(np.mean(rel ** 2)))
             step["difference_max"] = float(np.abs(rel).max())
             step["estimate"] = richardson(step["difference_rms"], prev_h, h)
             step["estimate_max"] = richardson(step["difference_max"], prev_h, h)
             if step["estimate"] <= budget:
                 break
         prev_e, prev_h = e_ind, h
-    dec = {"budget": budget, "measured_at": probe.where if probe else None, "rule": (
+    dec = {"budget": budget, "measured_at": probe.where if probe else None,
+           "max_over_a_sample": bool(probe is not None and probe.sampled), "rule": (
         f"levels of {factors} x the objects' patch size, coarse to fine, until the finer of two successive "
         f"ones has an estimated error of at most the exchange's share {EXCHANGE_SHARE:g} x accuracy: their "
         f"difference (RMS over {probe.where if probe else 'the points'} of the change in E_indirect relative "
@@ -267,11 +268,11 @@ class _Probe:
     patches (the shot reconstructed, to_fine) gathered at the grid points (gather.gather_job)."""
     where: str
     e_dir: np.ndarray
-    weights: np.ndarray
     jobs: list  # GatherJob per block without b
     bounds: np.ndarray
     m: object
     grid: bool = True
+    sampled: bool = False  # every grid point is probed
 
     def indirect(self, shot, lg, runner):
         b = self.m.pat.rho * (self.m.phi_d + shot.received) / self.m.pat.areas
@@ -288,13 +289,13 @@ class _PatchProbe:
     level's E_indirect there gathered from its LevelGather as the patches would be (gather.level_gather_at)."""
     where: str
     e_dir: np.ndarray
-    weights: np.ndarray
     points: np.ndarray
     normals: np.ndarray
     accuracy: float
     n_obj: int
     analytic: bool
     workers: int
+    sampled: bool  # fewer patches probed than reported
     grid: bool = False
 
     def indirect(self, shot, lg, runner):
@@ -310,15 +311,15 @@ def _probe(s, d, m, report, ex_res, analytic, workers, settings):
         acc = patch_accuracy(s, settings) or settings.accuracy
         where = (f"{len(pick)} of the receivers' {len(report)} patches (a seeded sample)" if len(pick) < len(report)
                  else f"all {len(pick)} of the receivers' patches")
-        return _PatchProbe(where, d.e_dir[pick],
-                           np.ones(len(pick)), m.p_off[pick], m.pat.normals[pick], acc, len(s.objs), analytic, workers)
+        return _PatchProbe(where, d.e_dir[pick], m.p_off[pick], m.pat.normals[pick], acc, len(s.objs), analytic,
+                           workers, sampled=len(pick) < len(report))
     gp = np.concatenate(s.grid_pts)
     gn = np.concatenate([g.normals for g in s.grids])
     tg = targets_context(m.pat.corners)
     b = split_blocks(len(gp), workers)
     jobs = [GatherJob(gp[b[i]:b[i + 1]], gn[b[i]:b[i + 1]], tg, s.closed_obj[m.pat.obj], m.pat.obj, len(s.objs),
                       ex_res, analytic, None) for i in range(len(b) - 1)]
-    return _Probe("the grid points", d.e_dir[s.n_pat:], np.ones(len(gp)), jobs, np.asarray(b), m)
+    return _Probe("the grid points", d.e_dir[s.n_pat:], jobs, np.asarray(b), m)
 
 
 def to_fine(s, m, lv, shot: Shot) -> Shot:

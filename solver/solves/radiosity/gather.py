@@ -116,9 +116,11 @@ def _level_gather(m, x, e_dir, recv_idx, accuracy, workers, runner):
 def level_gather_at(lg, pts, nrm, e_dir, accuracy, n_obj, analytic, workers, runner):
     """E_indirect at points pts (normals nrm, E_direct e_dir) from a level's LevelGather lg, at
     LEVEL_GATHER_RESOLUTION (half that from an accuracy of LEVEL_GATHER_LOOSE): the receivers'
-    patches' gather, and the pilot's probe at a sample of them (exchange._PatchProbe). A lamp that only absorbs is a black occluder here: a point whose bound on
-    what the lamps can hide (their spheres' factors x the largest radiosity, core/geometry.sphere_factors)
-    is within LEVEL_LAMP_SHARE x accuracy of its E_direct gathers without them (lg.bare)."""
+    patches' gather, and the pilot's probe at a sample of them (exchange._PatchProbe). A lamp that
+    only absorbs is a black occluder here: a point whose bound on what the lamps can hide (their
+    spheres' factors x the largest radiosity, core/geometry.sphere_factors) is within
+    LEVEL_LAMP_SHARE x accuracy of its E_direct gathers without them (lg.bare). Yields progress;
+    returns (E_indirect (len(pts),), decisions)."""
     res = LEVEL_GATHER_RESOLUTION // (2 if accuracy >= LEVEL_GATHER_LOOSE else 1)
     bare = np.zeros(len(pts), bool)
     if lg.bare is not None:

@@ -166,7 +166,7 @@ def scene_error_estimate(per_emitter: dict, e_per_emitter: dict, surfaces, resid
                   "irradiance command's), combined as rms^2 = sum_e W_e rms_e^2 (W_e: the emitter's mean share "
                   "of E_direct over the points), max = the largest")
     covered = ind is not None and known
-    sampled = covered and "sample" in str(levels.get("measured_at"))
+    sampled = covered and bool(levels.get("max_over_a_sample"))
     return {
         "rms": whole.rms if known else None,
         "max": whole.max if known else None,
